@@ -18,7 +18,20 @@ include(warnings)
 include(sanitizers)
 include(conesight_component)
 
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d dnn)
+# libtorch (Debian libtorch-dev): training and native inference of the networks.
+find_package(Torch REQUIRED)
+# tcmalloc: glibc malloc hands libtorch's large buffers back to the kernel on every free and
+# makes inference 2-4x slower and erratic. Linked into the executables (not the library, so
+# that users choose their allocator), and left out of sanitizer builds, which bring their own.
+find_library(TCMALLOC_LIBRARY NAMES tcmalloc_minimal libtcmalloc_minimal.so.4)
+if(NOT TCMALLOC_LIBRARY)
+  message(FATAL_ERROR "libtcmalloc_minimal not found: run scripts/setup.sh")
+endif()
+set(CONESIGHT_MALLOC "")
+if(NOT CONESIGHT_ENABLE_SANITIZERS)
+  set(CONESIGHT_MALLOC ${TCMALLOC_LIBRARY})
+endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -42,6 +55,7 @@ add_subdirectory(src/mono)
 add_subdirectory(src/stereo)
 add_subdirectory(src/detect)
 add_subdirectory(src/eval)
+add_subdirectory(src/train)
 add_subdirectory(apps/conesight)
 
 if(CONESIGHT_ENABLE_TESTS)

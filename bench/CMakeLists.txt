@@ -3,8 +3,14 @@ foreach(src ${BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE conesight::core conesight::sim conesight::io conesight::mono conesight::stereo
-    benchmark::benchmark conesight_warnings)
+    benchmark::benchmark conesight_warnings ${CONESIGHT_MALLOC})
 endforeach()
+# The detector benchmark runs libtorch directly (threads) and writes untrained models.
+target_link_libraries(detector_benchmark PRIVATE conesight::detect conesight::train
+  ${TORCH_LIBRARIES})
+target_include_directories(detector_benchmark SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_compile_definitions(detector_benchmark PRIVATE
+  CONESIGHT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The sim-vs-real picture of docs/sim-rendering.md (not a benchmark; run by hand).
 add_executable(sim_vs_real_picture ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_real_picture.cpp)

@@ -4,7 +4,7 @@ if(NOT APP_SOURCES)
 endif()
 add_executable(conesight ${APP_SOURCES})
 target_link_libraries(conesight PRIVATE conesight::core conesight::sim conesight::io conesight::eval conesight::detect
-  CLI11::CLI11 nlohmann_json::nlohmann_json conesight_warnings conesight_sanitizers)
+  conesight::train CLI11::CLI11 nlohmann_json::nlohmann_json conesight_warnings conesight_sanitizers ${CONESIGHT_MALLOC})
 if(CONESIGHT_ENABLE_TESTS)
   add_test(NAME cli.help COMMAND conesight --help)
   add_test(NAME cli.version COMMAND conesight --version)

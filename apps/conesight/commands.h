@@ -22,5 +22,11 @@ void add_dataset_command(CLI::App& app);
 void add_eval_command(CLI::App& app);
 /// `conesight anchors ...`: YOLO anchors by k-means on a dataset.
 void add_anchors_command(CLI::App& app);
+/// `conesight train detector ...`: trains the cone detector.
+void add_train_command(CLI::App& app);
+/// `conesight eval detector ...` (added to the eval command).
+void add_eval_detector_command(CLI::App& eval);
+/// `conesight export detector ...`: a .pt detector as Darknet .cfg/.weights for OpenCV DNN.
+void add_export_command(CLI::App& app);
 
 }  // namespace conesight::cli

@@ -112,6 +112,7 @@ void add_eval_command(CLI::App& app) {
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });
+  add_eval_detector_command(*ev);
 }
 
 }  // namespace conesight::cli

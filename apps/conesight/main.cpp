@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
     conesight::cli::add_dataset_command(app);
     conesight::cli::add_eval_command(app);
     conesight::cli::add_anchors_command(app);
+    conesight::cli::add_train_command(app);
+    conesight::cli::add_export_command(app);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);

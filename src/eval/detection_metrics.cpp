@@ -1,6 +1,7 @@
 #include "conesight/eval/detection_metrics.h"
 
 #include <algorithm>
+#include <chrono>
 
 namespace conesight::eval {
 
@@ -122,6 +123,89 @@ nlohmann::json to_json(const DetectionMetrics& m) {
           {"recall", m.recall},
           {"per_class", per_class},
           {"median_iou_by_height", bins}};
+}
+
+}  // namespace conesight::eval
+
+namespace conesight::eval {
+
+DetectorEvalReport evaluate_detector(detect::Detector& detector,
+                                     const std::vector<io::YoloDataset>& datasets,
+                                     const DetectionMetricsOptions& options,
+                                     const std::function<void(const std::string&)>& log) {
+  DetectorEvalReport r;
+  DetectionEvaluator ev(options);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::size_t total = 0;
+  for (const auto& d : datasets) total += d.images.size();
+  for (const auto& d : datasets) {
+    for (std::size_t i = 0; i < d.images.size(); ++i) {
+      auto s = io::load_yolo_sample(d, i);
+      if (!s) {
+        log("skipping: " + s.error().message);
+        ++r.skipped;
+        continue;
+      }
+      auto dets = detector.detect(s->image);
+      if (!dets) {
+        log("skipping " + (d.root / s->image_path).string() + ": " + dets.error().message);
+        ++r.skipped;
+        continue;
+      }
+      std::vector<TruthBox> truth;
+      for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
+      ev.add_image(*dets, truth);
+      ++r.images;
+      if (r.images % 50 == 0) {
+        const double sec =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        log("image " + std::to_string(r.images + r.skipped) + "/" + std::to_string(total) + " (" +
+            std::to_string(static_cast<int>(r.images / std::max(sec, 1e-9))) + " images/s)");
+      }
+    }
+  }
+  r.metrics = ev.compute();
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+Plot pr_curve_plot(const DetectionMetrics& m, const std::string& title) {
+  Plot p;
+  p.title = title + " - precision vs recall (all classes), mAP@0.5 " +
+            std::to_string(m.map50).substr(0, 5);
+  p.x_label = "recall";
+  p.y_label = "precision";
+  p.x_min = 0;
+  p.x_max = 1;
+  p.y_min = 0;
+  p.y_max = 1.02;
+  Series s;
+  s.label = "PR";
+  s.x = m.pr_recall;
+  s.y = m.pr_precision;
+  s.markers = false;
+  p.series.push_back(s);
+  return p;
+}
+
+Plot iou_by_height_plot(const DetectionMetrics& m, const std::string& title) {
+  Plot p;
+  p.title = title + " - median IoU of matched boxes by box height";
+  p.x_label = "box height, px (bin centre)";
+  p.y_label = "median IoU";
+  p.y_min = 0;
+  p.y_max = 1;
+  Series s;
+  s.label = "median IoU";
+  for (const auto& b : m.median_iou_by_height) {
+    if (b.n == 0) continue;
+    const double hi = b.hi_px > 500 ? b.lo_px * 1.5 : b.hi_px;
+    s.x.push_back((b.lo_px + hi) / 2);
+    s.y.push_back(b.median_iou);
+  }
+  p.series.push_back(s);
+  p.references.push_back({"0.85 (target above 30 px)", 0.85});
+  return p;
 }
 
 }  // namespace conesight::eval

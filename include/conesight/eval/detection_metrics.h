@@ -5,6 +5,8 @@
 /// height (the paper's IoU-by-size figure).
 
 #include <array>
+#include <functional>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -12,6 +14,9 @@
 #include "conesight/core/cone.h"
 #include "conesight/core/labels.h"
 #include "conesight/detect/boxes.h"
+#include "conesight/detect/detector.h"
+#include "conesight/eval/plot.h"
+#include "conesight/io/yolo_dataset.h"
 
 namespace conesight::eval {
 
@@ -74,5 +79,26 @@ double average_precision(const std::vector<bool>& true_positive_by_score, int tr
 /// The metrics as JSON: "map50", "precision", "recall", "per_class" (name -> AP),
 /// "median_iou_by_height" (list of {"lo_px","hi_px","n","median_iou"}).
 nlohmann::json to_json(const DetectionMetrics& m);
+
+/// What evaluate_detector() ran over.
+struct DetectorEvalReport {
+  DetectionMetrics metrics;
+  int images = 0;    ///< images scored
+  int skipped = 0;   ///< images that could not be read or run (named through `log`)
+  double seconds = 0;
+};
+
+/// Runs `detector` over every image of the datasets and scores it. The detector's own score
+/// threshold should be low (e.g. 0.01) so that the PR curve is complete; precision and recall
+/// are taken at options.score_threshold. `log` gets skipped images and progress.
+DetectorEvalReport evaluate_detector(detect::Detector& detector,
+                                     const std::vector<io::YoloDataset>& datasets,
+                                     const DetectionMetricsOptions& options,
+                                     const std::function<void(const std::string&)>& log);
+
+/// The all-class precision-recall curve.
+Plot pr_curve_plot(const DetectionMetrics& m, const std::string& title);
+/// Median IoU of matched boxes by box height (the paper's IoU-by-size figure).
+Plot iou_by_height_plot(const DetectionMetrics& m, const std::string& title);
 
 }  // namespace conesight::eval

@@ -1,0 +1,109 @@
+// `conesight eval detector`: mAP, PR and IoU by size of a detector on YOLO datasets.
+
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "conesight/eval/detection_metrics.h"
+
+namespace conesight::cli {
+namespace {
+
+struct EvalDetectorFlags {
+  std::string model, json, plots;
+  std::vector<std::string> data;
+  double min_height = 0;
+  std::optional<double> threshold, nms;
+};
+
+void run_eval_detector(const EvalDetectorFlags& f) {
+  detect::DetectorOptions dopt;
+  // The detector keeps nearly everything, so the PR curve and mAP are complete; precision and
+  // recall are read at the operating threshold.
+  const double operating = f.threshold.value_or(dopt.score_threshold);
+  dopt.score_threshold = 0.01;
+  if (f.nms) dopt.nms_iou_threshold = *f.nms;
+  detect::Detector det = detect::Detector::load(f.model, dopt);
+  std::vector<io::YoloDataset> sets;
+  for (const auto& d : f.data) sets.push_back(io::open_yolo_dataset(d));
+  eval::DetectionMetricsOptions mo;
+  mo.min_height_px = f.min_height;
+  mo.score_threshold = operating;
+  const auto r = eval::evaluate_detector(det, sets, mo, [](const std::string& line) {
+    std::cerr << "eval detector: " << line << "\n";
+  });
+  const auto& m = r.metrics;
+  std::cerr << std::fixed << std::setprecision(3) << "eval detector: " << r.images << " images ("
+            << r.skipped << " skipped), " << det.backend() << " backend, "
+            << r.seconds * 1000 / std::max(1, r.images) << " ms per image\n"
+            << "  mAP@0.5 " << m.map50 << "   at score " << operating << ": precision "
+            << m.precision << ", recall " << m.recall << "\n";
+  for (int c = 0; c < core::kNumConeClasses; ++c) {
+    if (m.truth_count[c] == 0) continue;
+    std::cerr << "  " << std::setw(14) << std::left
+              << core::cone_class_name(static_cast<core::ConeClass>(c)) << std::right << " AP "
+              << m.ap[c] << " (" << m.truth_count[c] << " boxes)\n";
+  }
+  for (const auto& b : m.median_iou_by_height) {
+    if (b.n == 0) continue;
+    std::cerr << "  height " << std::setw(4) << static_cast<int>(b.lo_px) << "-" << std::setw(4)
+              << (b.hi_px > 1e6 ? std::string("inf") : std::to_string(static_cast<int>(b.hi_px)))
+              << " px: median IoU " << b.median_iou << " (n " << b.n << ")\n";
+  }
+  std::cerr << std::defaultfloat;
+  nlohmann::json j = eval::to_json(m);
+  j["model"] = f.model;
+  j["backend"] = det.backend();
+  j["min_height_px"] = f.min_height;
+  j["score_threshold"] = operating;
+  j["nms_iou_threshold"] = dopt.nms_iou_threshold;
+  j["images"] = r.images;
+  j["skipped_images"] = r.skipped;
+  j["data"] = f.data;
+  {
+    std::ofstream out(f.json);
+    out << j.dump(2) << "\n";
+    if (!out) throw UserError("eval detector: cannot write " + f.json);
+  }
+  std::cerr << "eval detector: wrote " << f.json << "\n";
+  if (!f.plots.empty()) {
+    std::filesystem::create_directories(f.plots);
+    const std::string title = std::filesystem::path(f.model).filename().string();
+    for (const auto& [name, plot] :
+         {std::pair{std::string("pr_curve.png"), eval::pr_curve_plot(m, title)},
+          std::pair{std::string("iou_by_height.png"), eval::iou_by_height_plot(m, title)}}) {
+      const std::string path = (std::filesystem::path(f.plots) / name).string();
+      if (std::string err = eval::write_plot(plot, path); !err.empty()) {
+        throw UserError("eval detector: " + err);
+      }
+      std::cerr << "eval detector: wrote " << path << "\n";
+    }
+  }
+}
+
+}  // namespace
+
+void add_eval_detector_command(CLI::App& ev) {
+  auto f = std::make_shared<EvalDetectorFlags>();
+  CLI::App* c = ev.add_subcommand(
+      "detector",
+      "mAP@0.5 (all-point), per-class AP, precision/recall at the operating threshold and "
+      "median IoU by box height of a detector on YOLO datasets.");
+  c->add_option("--model", f->model, "Detector: .pt, Darknet .cfg (+ .weights) or .onnx")
+      ->required()
+      ->check(CLI::ExistingFile);
+  c->add_option("--data", f->data, "YOLO dataset(s) (repeat the flag)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  c->add_option("--min-height", f->min_height,
+                "Ignore boxes lower than this on both sides, px (real labels miss far cones)");
+  c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
+  c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
+  c->add_option("--json", f->json, "Write the metrics here")->required();
+  c->add_option("--plots", f->plots, "Write pr_curve.png and iou_by_height.png here");
+  c->callback([f] { run_eval_detector(*f); });
+}
+
+}  // namespace conesight::cli

@@ -1,0 +1,28 @@
+// `conesight export detector`: a conesight .pt detector as a Darknet network for OpenCV DNN.
+
+#include <iostream>
+#include <memory>
+
+#include "commands.h"
+#include "conesight/detect/detector.h"
+
+namespace conesight::cli {
+
+void add_export_command(CLI::App& app) {
+  CLI::App* ex = app.add_subcommand("export", "Convert trained models for other runtimes.");
+  ex->require_subcommand(1);
+  auto model = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  CLI::App* det = ex->add_subcommand(
+      "detector",
+      "Write a .pt detector as Darknet OUT.cfg + OUT.weights (+ OUT.json, the head layout), "
+      "which OpenCV DNN (conesight's second backend) and Darknet run.");
+  det->add_option("--model", *model, "conesight .pt detector")->required()->check(CLI::ExistingFile);
+  det->add_option("--out", *out, "Output path without extension")->required();
+  det->callback([model, out] {
+    detect::export_darknet(*model, *out);
+    std::cerr << "export detector: wrote " << *out << ".cfg, .weights, .json\n";
+  });
+}
+
+}  // namespace conesight::cli

@@ -1,0 +1,65 @@
+// Latency of the cone detector at the detector input (800x320), 2 threads: the shipped model
+// when it is there, otherwise a randomly initialised network of the same preset (the cost of
+// a forward pass does not depend on the weights). Reports the network's GFLOP so that the
+// distance to the machine's peak is visible.
+//   build/bench/detector_benchmark [--benchmark_repetitions=5]
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <torch/torch.h>
+
+#include "conesight/detect/detector.h"
+#include "conesight/train/detector_training.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using conesight::detect::Detector;
+
+fs::path model_for(const std::string& preset) {
+  const char* src = std::getenv("CONESIGHT_SOURCE_DIR");
+  const fs::path shipped = fs::path(src ? src : CONESIGHT_SOURCE_DIR) / "models/detector" /
+                           (preset + ".pt");
+  if (preset == "compact" && fs::exists(shipped)) return shipped;
+  const fs::path tmp = fs::temp_directory_path() / ("conesight_bench_" + preset + ".pt");
+  conesight::train::write_untrained_model(conesight::detect::network_preset(preset), 1, tmp);
+  return tmp;
+}
+
+cv::Mat test_image(int w, int h) {
+  cv::Mat im(h, w, CV_8UC3);
+  cv::randu(im, 0, 255);
+  cv::GaussianBlur(im, im, cv::Size(0, 0), 3);
+  return im;
+}
+
+void BM_Detector(benchmark::State& state, const std::string& preset, const std::string& backend) {
+  torch::set_num_threads(2);
+  fs::path model = model_for(preset);
+  if (backend == "opencv-dnn") {
+    const fs::path stem = fs::temp_directory_path() / ("conesight_bench_dnn_" + preset);
+    conesight::detect::export_darknet(model, stem);
+    model = stem.string() + ".cfg";
+  }
+  Detector det = Detector::load(model);
+  const int batch = static_cast<int>(state.range(0));
+  std::vector<cv::Mat> images(batch, test_image(800, 320));
+  for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(det.detect(images));  // warm-up
+  for (auto _ : state) benchmark::DoNotOptimize(det.detect(images));
+  state.counters["GFLOP_per_image"] = det.network().gflops(800, 320);
+  state.counters["images"] = batch;
+}
+
+BENCHMARK_CAPTURE(BM_Detector, compact_libtorch, std::string("compact"), std::string("libtorch"))
+    ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn, std::string("compact"),
+                  std::string("opencv-dnn"))
+    ->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Detector, tiny_libtorch, std::string("tiny"), std::string("libtorch"))
+    ->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

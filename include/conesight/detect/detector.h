@@ -1,0 +1,96 @@
+#pragma once
+/// @file
+/// Running a cone detector on images (paper V-B): one interface over two backends, the
+/// native libtorch one (conesight `.pt` models from `conesight train detector`) and OpenCV
+/// DNN (Darknet `.cfg` + `.weights`, or `.onnx`), with the same decoding and the same
+/// aggressive non-maximum suppression for both.
+///
+/// Detections are in pixels of the image given (box edges, docs/conventions.md). The network
+/// is fully convolutional: an image of any size is padded at the right and bottom to a
+/// multiple of the network's largest stride, never resized; give the detector images at the
+/// scale it was trained for (the binned 800x320 mono image, the stereo-left image).
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "conesight/core/result.h"
+#include "conesight/detect/boxes.h"
+#include "conesight/detect/network.h"
+
+namespace conesight::detect {
+
+/// How detections are kept.
+struct DetectorOptions {
+  /// Operating point: objectness x class probability, 0..1. The paper's choice of keeping
+  /// only confident cones; evaluation lowers it to trace the PR curve.
+  double score_threshold = 0.3;
+  /// Boxes overlapping a higher-scored one by this IoU are dropped. Low on purpose: the
+  /// paper drops overlapping (occluded) cones, whose 3D estimate would be poor anyway.
+  double nms_iou_threshold = 0.3;
+  bool class_agnostic_nms = true;  ///< a cone has one colour: suppress across classes
+  int max_detections = 100;        ///< per image, after NMS
+  /// Empty when valid, otherwise what is wrong.
+  std::string validate() const;
+};
+
+/// A loaded detector. Not thread-safe: use one per thread.
+class Detector {
+ public:
+  /// Loads a model by its file name: `*.pt` a conesight libtorch model; `*.cfg` a Darknet
+  /// network whose weights are beside it (`*.weights`); `*.onnx` an ONNX network. For Darknet
+  /// and ONNX files the head layout comes from a sidecar `<model>.json` (written by
+  /// `conesight export detector`); a Darknet YOLOv3 with [yolo] layers needs none but a
+  /// `<model>.names` file with one class name per line (e.g. blue_cone) instead.
+  /// Throws std::runtime_error naming the file and the problem (missing, not a model, wrong
+  /// shapes, unknown class names) and std::invalid_argument for invalid options.
+  static Detector load(const std::filesystem::path& model, const DetectorOptions& options = {});
+
+  Detector(Detector&&) noexcept;
+  Detector& operator=(Detector&&) noexcept;
+  ~Detector();
+
+  /// Detects cones in each image (BGR or grey, 8-bit). Images of one size run as one batch.
+  /// A per-image failure (empty image, unsupported type) is returned for that image only.
+  std::vector<core::Result<std::vector<Detection>>> detect(const std::vector<cv::Mat>& images);
+  /// One image.
+  core::Result<std::vector<Detection>> detect(const cv::Mat& image);
+
+  /// The network description (anchors, strides, classes).
+  const NetworkConfig& network() const;
+  /// "libtorch" or "opencv-dnn".
+  std::string backend() const;
+  const DetectorOptions& options() const;
+  /// Changes the operating point etc. Throws std::invalid_argument when invalid.
+  void set_options(const DetectorOptions& options);
+
+  /// Internal: one backend's view. Public only so that the backends can derive from it.
+  class Backend;
+
+ private:
+  explicit Detector(std::unique_ptr<Backend> backend, const DetectorOptions& options);
+  std::unique_ptr<Backend> backend_;
+  DetectorOptions options_;
+};
+
+/// One head's raw output for one image: `channels` planes of rows x cols floats (CHW).
+struct HeadView {
+  const float* data = nullptr;
+  int channels = 0, rows = 0, cols = 0;
+};
+
+/// Decodes raw YOLO heads (finest first, as NetworkConfig describes) into detections with
+/// score >= score_threshold, clipped to an image of image_width x image_height px. Objectness
+/// is a sigmoid, class probabilities a softmax (the loss trains them so). No NMS.
+std::vector<Detection> decode_heads(const std::vector<HeadView>& heads, const NetworkConfig& config,
+                                    double score_threshold, int image_width, int image_height);
+
+/// Writes a conesight `.pt` detector as a Darknet network: `<out>.cfg`, `<out>.weights` and
+/// the sidecar `<out>.json`, which OpenCV DNN (and Darknet) run with the same outputs.
+/// Throws std::runtime_error naming the file for a model that cannot be read or written.
+void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem);
+
+}  // namespace conesight::detect

@@ -1,0 +1,95 @@
+#pragma once
+/// @file
+/// Training the cone detector (paper V-B): the five-term YOLO loss, Adam (or SGD, to repeat
+/// the paper's comparison), augmentation, checkpoints with resume, a CSV log with the
+/// validation mAP of every epoch. Deterministic for a fixed seed and thread count.
+///
+/// Output directory: `model.pt` (the final model), `checkpoint/` (latest state, for
+/// --resume), `log.csv` (one row per epoch), `options.json` (the resolved options).
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "conesight/detect/network.h"
+#include "conesight/train/augment.h"
+
+namespace conesight::train {
+
+/// The gains of the loss terms. Defaults: the paper's tuned values for background,
+/// foreground, x/y and w/h; the class gain is conesight's choice (1.0: class errors are rare
+/// and cheap to learn once a cone is found, and a larger gain slowed objectness).
+struct LossGains {
+  double cls = 1.0;
+  double bg = 25.41;
+  double fg = 0.09;
+  double xy = 1.92;
+  double wh = 1.33;
+  double ignore_iou = 0.5;  ///< a predicted box overlapping a cone this much is not background
+};
+
+struct DetectorTrainOptions {
+  std::vector<std::filesystem::path> train_data;  ///< YOLO datasets (images/, labels/, data.yaml)
+  std::vector<std::filesystem::path> val_data;    ///< optional; mAP per epoch when given
+  std::filesystem::path out;                      ///< output directory
+  detect::NetworkConfig network = detect::compact_network();
+  bool anchors_from_data = true;  ///< k-means (k = heads x anchors) on the training boxes
+  /// Initial weights (fine-tuning): a conesight .pt model of the same architecture. Its
+  /// anchors are kept.
+  std::filesystem::path init_model;
+  std::string optimizer = "adam";  ///< "adam" or "sgd" (momentum 0.9, Nesterov)
+  double learning_rate = 1e-3;     ///< peak; linear warm-up, then cosine to 5% of it
+  double weight_decay = 0;         ///< L2 on all weights
+  int warmup_steps = 100;
+  int epochs = 30;
+  int batch_size = 8;
+  int checkpoint_every = 200;  ///< steps
+  int log_every = 20;          ///< steps between progress lines
+  std::uint64_t seed = 1;
+  int threads = 2;             ///< intra-op threads of libtorch
+  bool resume = false;         ///< continue from out/checkpoint
+  /// Stop (with a checkpoint, without model.pt) once this many steps are done in total; 0 =
+  /// run all epochs. For time-boxed sessions: --resume continues.
+  int stop_after_steps = 0;
+  double val_min_height_px = 0;  ///< validation ignores smaller boxes (both sides)
+  LossGains gains;
+  AugmentOptions augment;
+  /// Empty when valid, otherwise what is wrong.
+  std::string validate() const;
+};
+
+/// One epoch's summary (also a row of log.csv).
+struct EpochRecord {
+  int epoch = 0, step = 0;
+  double seconds = 0, learning_rate = 0;
+  double loss = 0, loss_xy = 0, loss_wh = 0, loss_cls = 0, loss_fg = 0, loss_bg = 0;
+  double val_map50 = -1, val_precision = -1, val_recall = -1;  ///< -1 without validation
+};
+
+struct TrainResult {
+  std::filesystem::path model;  ///< out/model.pt
+  std::vector<EpochRecord> epochs;
+  int steps = 0;
+  double seconds = 0;
+};
+
+/// Trains. `log` receives progress lines (loss terms, rate, ETA). Throws std::invalid_argument
+/// for invalid options, std::runtime_error naming the file for unreadable datasets or a
+/// checkpoint that does not match the options. Images that fail to load are skipped with a
+/// message.
+TrainResult train_detector(const DetectorTrainOptions& options,
+                           const std::function<void(const std::string&)>& log);
+
+/// Reads a training configuration YAML over `options` (keys as in DetectorTrainOptions:
+/// `network: {preset, stem_channels, stages: [[c, blocks], ...], neck_convs, ...}`,
+/// `optimizer`, `learning_rate`, `epochs`, `batch_size`, ..., `loss: {cls, bg, fg, xy, wh}`,
+/// `augment: {...}`). Throws core::ConfigError with the file, the key and the reason for an
+/// unknown key or a bad value.
+void load_train_config(const std::filesystem::path& file, DetectorTrainOptions& options);
+
+/// Writes a randomly initialised model of `network` (for benchmarks and tests).
+void write_untrained_model(const detect::NetworkConfig& network, std::uint64_t seed,
+                           const std::filesystem::path& path);
+
+}  // namespace conesight::train

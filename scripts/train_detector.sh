@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# The detector recipe of models/detector/MODEL_CARD.md, from a clean checkout:
+# simulate training and validation recordings, export YOLO datasets of the mono and the
+# stereo-left camera, prepare them to the detector input (800x320), then train.
+# Every stage skips what is already there, so an interrupted run continues where it stopped
+# (training resumes from its last checkpoint).
+# Usage: scripts/train_detector.sh [WORK_DIR] [stage...]   stages: data train eval (default all)
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+work="${1:-$root/work/detector}"
+shift || true
+stages="${*:-data train eval}"
+cs="$root/build/apps/conesight/conesight"
+tracks_dir="$root/../shared/data/tracks"
+mkdir -p "$work"
+
+# Training seeds 100..139 and validation seeds 9000..9003 never overlap.
+track_of() {
+  case $(( $1 % 8 )) in
+    4) echo acceleration ;;
+    5) echo skidpad ;;
+    6) if [[ -f "$tracks_dir/eufs_big_track.csv" ]]; then echo "$tracks_dir/eufs_big_track.csv"; else echo autocross; fi ;;
+    7) if [[ -f "$tracks_dir/fsds_droneport.csv" ]]; then echo "$tracks_dir/fsds_droneport.csv"; else echo autocross; fi ;;
+    *) echo autocross ;;
+  esac
+}
+
+make_split() {  # split first_seed last_seed frames
+  local split=$1 first=$2 last=$3 frames=$4
+  for seed in $(seq "$first" "$last"); do
+    local rec="$work/recordings/$split-$seed"
+    if [[ ! -f "$work/prepared/$split-stereo-$seed/data.yaml" ]]; then
+      echo "== $split seed $seed: $(track_of "$seed")"
+      "$cs" simulate --track "$(track_of "$seed")" --seed "$seed" --frames "$frames" \
+        --no-depth --out "$rec" --force -q
+      "$cs" dataset export --recording "$rec" --format yolo --out "$work/exported/$split-mono-$seed" --force
+      "$cs" dataset export --recording "$rec" --format yolo --camera stereo_left \
+        --out "$work/exported/$split-stereo-$seed" --force
+      # The mono camera delivers 1600x640; the detector sees it 2x2 binned.
+      "$cs" dataset prepare --data "$work/exported/$split-mono-$seed" --scale 0.5 \
+        --out "$work/prepared/$split-mono-$seed" --force
+      "$cs" dataset prepare --data "$work/exported/$split-stereo-$seed" --scale 1 \
+        --out "$work/prepared/$split-stereo-$seed" --force
+      rm -rf "$rec" "$work/exported/$split-mono-$seed" "$work/exported/$split-stereo-$seed"
+    fi
+  done
+}
+
+if [[ " $stages " == *" data "* ]]; then
+  make_split train 100 139 40
+  make_split val 9000 9003 30
+fi
+
+if [[ " $stages " == *" train "* ]]; then
+  args=()
+  for d in "$work"/prepared/train-*; do args+=(--data "$d"); done
+  for d in "$work"/prepared/val-*; do args+=(--val "$d"); done
+  resume=()
+  if [[ -f "$work/train/checkpoint/state.json" ]]; then resume=(--resume); fi
+  "$cs" train detector "${args[@]}" --network compact --epochs 12 --batch 8 \
+    --learning-rate 1e-3 --seed 1 --threads 2 --out "$work/train" "${resume[@]}"
+  mkdir -p "$root/models/detector"
+  cp "$work/train/model.pt" "$root/models/detector/compact.pt"
+  cp "$work/train/log.csv" "$root/models/detector/compact_train_log.csv"
+fi
+
+if [[ " $stages " == *" eval "* ]]; then
+  # Held-out test seeds (never used for training or validation).
+  make_split test 9100 9103 30
+  targs=()
+  for d in "$work"/prepared/test-*; do targs+=(--data "$d"); done
+  model="${MODEL:-$root/models/detector/compact.pt}"
+  "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 \
+    --json "$work/eval_synthetic.json" --plots "$work/plots_synthetic"
+  if [[ -d "$root/../shared/data/real/bgracing" ]]; then
+    "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
+      --min-height 8 --json "$work/eval_bgracing.json" --plots "$work/plots_bgracing"
+  fi
+fi

@@ -1,0 +1,282 @@
+#include "yolo_net.h"
+
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+#include <opencv2/dnn.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace conesight::detect::internal {
+
+namespace nn = torch::nn;
+
+ConvBnImpl::ConvBnImpl(int cin, int cout, int k, int s, double leaky)
+    : kernel(k), stride(s), slope(leaky) {
+  conv = register_module(
+      "conv", nn::Conv2d(nn::Conv2dOptions(cin, cout, k).stride(s).padding(k / 2).bias(false)));
+  // Darknet's batch norm epsilon, so that a Darknet export computes the same numbers.
+  bn = register_module("bn", nn::BatchNorm2d(nn::BatchNorm2dOptions(cout).eps(1e-5).momentum(0.03)));
+}
+
+torch::Tensor ConvBnImpl::forward(const torch::Tensor& x) {
+  if (fused_weight.defined()) {
+    return torch::leaky_relu(
+        torch::conv2d(x, fused_weight, fused_bias, stride, kernel / 2), slope);
+  }
+  return torch::leaky_relu(bn(conv(x)), slope);
+}
+
+void ConvBnImpl::fuse() {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
+  fused_weight = (conv->weight * scale.view({-1, 1, 1, 1}))
+                     .contiguous(torch::MemoryFormat::ChannelsLast);
+  fused_bias = (bn->bias - bn->running_mean * scale).contiguous();
+}
+
+ResidualImpl::ResidualImpl(int c, double slope) {
+  reduce = register_module("reduce", ConvBn(c, c / 2, 1, 1, slope));
+  expand = register_module("expand", ConvBn(c / 2, c, 3, 1, slope));
+}
+
+torch::Tensor ResidualImpl::forward(const torch::Tensor& x) { return x + expand(reduce(x)); }
+
+YoloNetImpl::YoloNetImpl(const NetworkConfig& cfg) : config(cfg) {
+  if (std::string why = cfg.validate(); !why.empty()) {
+    throw std::invalid_argument("network: " + why);
+  }
+  const double a = cfg.leaky_slope;
+  stem = register_module("stem", ConvBn(3, cfg.stem_channels, 3, cfg.stem_stride, a));
+  int c = cfg.stem_channels;
+  const int n_stages = static_cast<int>(cfg.stages.size());
+  for (int i = 0; i < n_stages; ++i) {
+    const int co = cfg.stages[i].channels;
+    downsample.push_back(
+        register_module("down" + std::to_string(i), ConvBn(c, co, 3, 2, a)));
+    blocks.emplace_back();
+    for (int b = 0; b < cfg.stages[i].blocks; ++b) {
+      blocks.back().push_back(register_module(
+          "stage" + std::to_string(i) + "_block" + std::to_string(b), Residual(co, a)));
+    }
+    c = co;
+  }
+  neck.resize(cfg.num_heads);
+  pre_head.resize(cfg.num_heads, nullptr);
+  head.resize(cfg.num_heads, nullptr);
+  lateral.resize(cfg.num_heads, nullptr);
+  int lateral_channels = 0;
+  for (int h = cfg.num_heads - 1; h >= 0; --h) {
+    const int cs = cfg.stages[n_stages - cfg.num_heads + h].channels;
+    const std::string hs = std::to_string(h);
+    int cin = cs + lateral_channels;
+    for (int k = 0; k < cfg.neck_convs; ++k) {
+      const int cout = k % 2 == 0 ? cs / 2 : cs;
+      neck[h].push_back(register_module("neck" + hs + "_" + std::to_string(k),
+                                        ConvBn(cin, cout, k % 2 == 0 ? 1 : 3, 1, a)));
+      cin = cout;
+    }
+    pre_head[h] = register_module("prehead" + hs, ConvBn(cs / 2, cs, 3, 1, a));
+    head[h] = register_module("head" + hs,
+                              nn::Conv2d(nn::Conv2dOptions(cs, cfg.head_channels(), 1).bias(true)));
+    if (h > 0) {
+      lateral[h] = register_module("lateral" + hs, ConvBn(cs / 2, cs / 4, 1, 1, a));
+      lateral_channels = cs / 4;
+    }
+  }
+}
+
+std::vector<torch::Tensor> YoloNetImpl::forward(const torch::Tensor& input) {
+  const int n_stages = static_cast<int>(config.stages.size());
+  std::vector<torch::Tensor> features;
+  torch::Tensor x = stem(input);
+  for (int i = 0; i < n_stages; ++i) {
+    x = downsample[i](x);
+    for (auto& b : blocks[i]) x = b(x);
+    features.push_back(x);
+  }
+  std::vector<torch::Tensor> out(config.num_heads);
+  torch::Tensor up;
+  for (int h = config.num_heads - 1; h >= 0; --h) {
+    torch::Tensor y = features[n_stages - config.num_heads + h];
+    if (up.defined()) y = torch::cat({up, y}, 1);  // Darknet [route] order: upsampled first
+    for (auto& n : neck[h]) y = n(y);
+    out[h] = head[h](pre_head[h](y));
+    if (h > 0) {
+      const torch::Tensor l = lateral[h](y);
+      up = torch::upsample_nearest2d(l, {l.size(2) * 2, l.size(3) * 2});
+    }
+  }
+  return out;
+}
+
+void YoloNetImpl::fuse() {
+  stem->fuse();
+  for (auto& d : downsample) d->fuse();
+  for (auto& st : blocks) {
+    for (auto& b : st) {
+      b->reduce->fuse();
+      b->expand->fuse();
+    }
+  }
+  for (auto& n : neck) {
+    for (auto& c : n) c->fuse();
+  }
+  for (auto& p : pre_head) p->fuse();
+  for (auto& l : lateral) {
+    if (l) l->fuse();
+  }
+}
+
+void init_head_biases(YoloNet& net, double prior) {
+  torch::NoGradGuard no_grad;
+  const int per = 5 + net->config.num_classes;
+  const float obj = static_cast<float>(std::log(prior / (1 - prior)));
+  for (auto& h : net->head) {
+    auto b = h->bias;
+    b.zero_();
+    for (int a = 0; a < net->config.anchors_per_head; ++a) b[a * per + 4] = obj;
+  }
+}
+
+namespace {
+
+constexpr int kFormatVersion = 1;
+
+void fail(const std::filesystem::path& path, const std::string& why) {
+  throw std::runtime_error(path.string() + ": " + why);
+}
+
+std::string shape_string(const torch::Tensor& t) {
+  std::ostringstream s;
+  s << t.sizes();
+  return s.str();
+}
+
+}  // namespace
+
+void save_model(const YoloNet& net, const nlohmann::json& metadata,
+                const std::filesystem::path& path) {
+  nlohmann::json header = {{"format", "conesight-detector"},
+                           {"version", kFormatVersion},
+                           {"network", to_json(net->config)},
+                           {"metadata", metadata}};
+  std::string names;
+  c10::List<at::Tensor> tensors;
+  for (const auto& p : net->named_parameters(true)) {
+    names += p.key() + "\n";
+    tensors.push_back(p.value().detach().clone());
+  }
+  for (const auto& b : net->named_buffers(true)) {
+    names += b.key() + "\n";
+    tensors.push_back(b.value().detach().clone());
+  }
+  torch::serialize::OutputArchive archive;
+  archive.write("conesight", c10::IValue(header.dump()));
+  archive.write("names", c10::IValue(names));
+  archive.write("tensors", c10::IValue(tensors));
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  try {
+    archive.save_to(tmp.string());
+  } catch (const c10::Error& e) {
+    fail(path, std::string("cannot write model: ") + e.what_without_backtrace());
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) fail(path, "cannot write model: " + ec.message());
+}
+
+LoadedModel load_model(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such model file");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path.string());
+  } catch (const c10::Error&) {
+    fail(path, "not a conesight detector model (cannot be read as a libtorch archive)");
+  }
+  c10::IValue header_v, names_v, tensors_v;
+  if (!archive.try_read("conesight", header_v) || !header_v.isString()) {
+    fail(path, "not a conesight detector model (no 'conesight' header)");
+  }
+  nlohmann::json header;
+  try {
+    header = nlohmann::json::parse(header_v.toStringRef());
+  } catch (const nlohmann::json::exception&) {
+    fail(path, "corrupt model header");
+  }
+  if (header.value("format", "") != "conesight-detector") {
+    fail(path, "not a detector model (format '" + header.value("format", "") + "')");
+  }
+  if (header.value("version", 0) != kFormatVersion) {
+    fail(path, "model format version " + std::to_string(header.value("version", 0)) +
+                   ", this build reads version " + std::to_string(kFormatVersion));
+  }
+  LoadedModel m;
+  try {
+    m.config = network_config_from_json(header.at("network"));
+  } catch (const std::exception& e) {
+    fail(path, std::string("bad network configuration: ") + e.what());
+  }
+  m.metadata = header.value("metadata", nlohmann::json::object());
+  if (!archive.try_read("names", names_v) || !names_v.isString() ||
+      !archive.try_read("tensors", tensors_v) || !tensors_v.isTensorList()) {
+    fail(path, "model has no weights");
+  }
+  std::map<std::string, at::Tensor> stored;
+  {
+    std::istringstream names(names_v.toStringRef());
+    const auto list = tensors_v.toTensorList();
+    std::string name;
+    std::size_t i = 0;
+    while (std::getline(names, name)) {
+      if (i >= list.size()) fail(path, "model weights are truncated");
+      stored[name] = list.get(i++);
+    }
+    if (i != list.size()) fail(path, "model names and weights do not match");
+  }
+  m.net = YoloNet(m.config);
+  torch::NoGradGuard no_grad;
+  auto assign = [&](const std::string& name, torch::Tensor& target) {
+    auto it = stored.find(name);
+    if (it == stored.end()) fail(path, "model has no weight '" + name + "'");
+    if (it->second.sizes() != target.sizes()) {
+      fail(path, "weight '" + name + "' has shape " + shape_string(it->second) +
+                     ", the network expects " + shape_string(target));
+    }
+    target.copy_(it->second);
+  };
+  for (auto& p : m.net->named_parameters(true)) assign(p.key(), p.value());
+  for (auto& b : m.net->named_buffers(true)) assign(b.key(), b.value());
+  m.net->eval();
+  return m;
+}
+
+torch::Tensor images_to_tensor(const std::vector<cv::Mat>& images, int multiple) {
+  if (images.empty()) throw std::invalid_argument("no images");
+  const int w = images[0].cols, h = images[0].rows;
+  const int pw = (w + multiple - 1) / multiple * multiple;
+  const int ph = (h + multiple - 1) / multiple * multiple;
+  std::vector<cv::Mat> padded;
+  for (const auto& im : images) {
+    if (im.cols != w || im.rows != h || im.type() != CV_8UC3) {
+      throw std::invalid_argument("images of one batch must be BGR 8-bit and of one size");
+    }
+    if (pw == w && ph == h) {
+      padded.push_back(im);
+    } else {
+      cv::Mat p;
+      cv::copyMakeBorder(im, p, 0, ph - h, 0, pw - w, cv::BORDER_CONSTANT,
+                         cv::Scalar(127.5, 127.5, 127.5));
+      padded.push_back(p);
+    }
+  }
+  // One pass: BGR -> RGB, HWC -> CHW, 0..1 (OpenCV's optimised blob conversion).
+  cv::Mat blob = cv::dnn::blobFromImages(padded, 1.0 / 255.0, cv::Size(), cv::Scalar(), true,
+                                         false, CV_32F);
+  return torch::from_blob(blob.ptr<float>(), {static_cast<long>(images.size()), 3, ph, pw},
+                          torch::kFloat32)
+      .clone();
+}
+
+}  // namespace conesight::detect::internal

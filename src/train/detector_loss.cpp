@@ -1,0 +1,122 @@
+#include "detector_loss.h"
+
+#include <cmath>
+
+#include "conesight/detect/boxes.h"
+
+namespace conesight::train::internal {
+
+LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
+                    const std::vector<std::vector<io::YoloBox>>& truth,
+                    const detect::NetworkConfig& cfg, const LossGains& g) {
+  const int A = cfg.anchors_per_head, C = cfg.num_classes, per = 5 + C;
+  const long B = heads.at(0).size(0);
+  std::vector<torch::Tensor> pos_pred, bg_logits;
+  std::vector<float> t_xy, t_wh;
+  std::vector<long> t_cls;
+  for (int h = 0; h < cfg.num_heads; ++h) {
+    const long H = heads[h].size(2), W = heads[h].size(3);
+    const double stride = cfg.head_stride(h);
+    // [B, A, per, H, W] -> [B, A, H, W, per]
+    torch::Tensor p = heads[h].view({B, A, per, H, W}).permute({0, 1, 3, 4, 2}).contiguous();
+    torch::Tensor flat = p.view({-1, per});
+    std::vector<long> pos_index;
+    for (long b = 0; b < B; ++b) {
+      for (const auto& box : truth[b]) {
+        const detect::BoxSize size{box.box.width(), box.box.height()};
+        int best = 0;
+        double best_iou = -1;
+        for (int k = 0; k < cfg.num_heads * A; ++k) {
+          const double v = detect::size_iou(size, cfg.anchors[k]);
+          if (v > best_iou) {
+            best_iou = v;
+            best = k;
+          }
+        }
+        if (best / A != h) continue;
+        const int a = best % A;
+        detect::BoxEncoding e = detect::encode_box(box.box, cfg.anchors[best], stride);
+        e.cell_x = std::clamp<int>(e.cell_x, 0, static_cast<int>(W) - 1);
+        e.cell_y = std::clamp<int>(e.cell_y, 0, static_cast<int>(H) - 1);
+        const double cx = (box.box.x_min + box.box.x_max) / 2 + 0.5;
+        const double cy = (box.box.y_min + box.box.y_max) / 2 + 0.5;
+        const long idx = ((b * A + a) * H + e.cell_y) * W + e.cell_x;
+        pos_index.push_back(idx);
+        t_xy.push_back(static_cast<float>(std::clamp(cx / stride - e.cell_x, 0.0, 1.0)));
+        t_xy.push_back(static_cast<float>(std::clamp(cy / stride - e.cell_y, 0.0, 1.0)));
+        t_wh.push_back(static_cast<float>(e.tw));
+        t_wh.push_back(static_cast<float>(e.th));
+        t_cls.push_back(static_cast<long>(box.cone_class));
+      }
+    }
+    // Background: not a positive, and the predicted box overlaps no cone by ignore_iou.
+    torch::Tensor is_bg = torch::ones({B * A * H * W}, torch::kBool);
+    {
+      torch::NoGradGuard no_grad;
+      const torch::Tensor gx = torch::arange(W, torch::kFloat32).view({1, 1, 1, W});
+      const torch::Tensor gy = torch::arange(H, torch::kFloat32).view({1, 1, H, 1});
+      std::vector<float> aw, ah;
+      for (int a = 0; a < A; ++a) {
+        aw.push_back(static_cast<float>(cfg.anchors[h * A + a].width));
+        ah.push_back(static_cast<float>(cfg.anchors[h * A + a].height));
+      }
+      const torch::Tensor taw = torch::tensor(aw).view({1, A, 1, 1});
+      const torch::Tensor tah = torch::tensor(ah).view({1, A, 1, 1});
+      const torch::Tensor pd = p.detach();
+      const torch::Tensor cx = (torch::sigmoid(pd.select(4, 0)) + gx) * stride - 0.5;
+      const torch::Tensor cy = (torch::sigmoid(pd.select(4, 1)) + gy) * stride - 0.5;
+      const torch::Tensor w = taw * torch::exp(pd.select(4, 2).clamp(-8, 8));
+      const torch::Tensor hh = tah * torch::exp(pd.select(4, 3).clamp(-8, 8));
+      const torch::Tensor x0 = (cx - w / 2).view({B, -1}), x1 = (cx + w / 2).view({B, -1});
+      const torch::Tensor y0 = (cy - hh / 2).view({B, -1}), y1 = (cy + hh / 2).view({B, -1});
+      torch::Tensor bg = is_bg.view({B, -1});
+      for (long b = 0; b < B; ++b) {
+        if (truth[b].empty()) continue;
+        std::vector<float> tb;
+        for (const auto& box : truth[b]) {
+          tb.insert(tb.end(), {static_cast<float>(box.box.x_min), static_cast<float>(box.box.y_min),
+                               static_cast<float>(box.box.x_max), static_cast<float>(box.box.y_max)});
+        }
+        const torch::Tensor t = torch::tensor(tb).view({1, -1, 4});
+        const torch::Tensor px0 = x0[b].view({-1, 1}), px1 = x1[b].view({-1, 1});
+        const torch::Tensor py0 = y0[b].view({-1, 1}), py1 = y1[b].view({-1, 1});
+        const torch::Tensor iw = (torch::min(px1, t.select(2, 2)) - torch::max(px0, t.select(2, 0))).clamp_min(0);
+        const torch::Tensor ih = (torch::min(py1, t.select(2, 3)) - torch::max(py0, t.select(2, 1))).clamp_min(0);
+        const torch::Tensor inter = iw * ih;
+        const torch::Tensor area_p = (px1 - px0) * (py1 - py0);
+        const torch::Tensor area_t = (t.select(2, 2) - t.select(2, 0)) * (t.select(2, 3) - t.select(2, 1));
+        const torch::Tensor iou = inter / (area_p + area_t - inter + 1e-9);
+        const torch::Tensor best = std::get<0>(iou.max(1));
+        bg[b].masked_fill_(best >= g.ignore_iou, false);
+      }
+      if (!pos_index.empty()) {
+        is_bg.index_fill_(0, torch::tensor(pos_index, torch::kLong), false);
+      }
+    }
+    if (!pos_index.empty()) {
+      pos_pred.push_back(flat.index_select(0, torch::tensor(pos_index, torch::kLong)));
+    }
+    bg_logits.push_back(flat.select(1, 4).masked_select(is_bg));
+  }
+  LossTerms L;
+  const torch::Tensor zero = heads[0].sum() * 0;  // keeps the graph when a term is empty
+  const torch::Tensor bg = torch::cat(bg_logits);
+  L.bg = bg.numel() > 0 ? torch::binary_cross_entropy_with_logits(bg, torch::zeros_like(bg)) : zero;
+  if (!pos_pred.empty()) {
+    const torch::Tensor pp = torch::cat(pos_pred);
+    const long P = pp.size(0);
+    const torch::Tensor txy = torch::tensor(t_xy).view({P, 2});
+    const torch::Tensor twh = torch::tensor(t_wh).view({P, 2});
+    const torch::Tensor tcl = torch::tensor(t_cls, torch::kLong);
+    L.xy = torch::mse_loss(torch::sigmoid(pp.narrow(1, 0, 2)), txy) * 2;  // MSE x + MSE y
+    L.wh = torch::mse_loss(pp.narrow(1, 2, 2), twh) * 2;
+    L.fg = torch::binary_cross_entropy_with_logits(pp.select(1, 4), torch::ones({P}));
+    L.cls = torch::cross_entropy_loss(pp.narrow(1, 5, C), tcl);
+  } else {
+    L.xy = L.wh = L.fg = L.cls = zero;
+  }
+  L.total = g.cls * L.cls + g.bg * L.bg + g.fg * L.fg + g.xy * L.xy + g.wh * L.wh;
+  return L;
+}
+
+}  // namespace conesight::train::internal

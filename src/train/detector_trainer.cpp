@@ -1,0 +1,581 @@
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <numeric>
+#include <sstream>
+
+#include "conesight/core/random.h"
+#include "conesight/core/result.h"
+#include "conesight/detect/detector.h"
+#include "conesight/eval/detection_metrics.h"
+#include "conesight/train/detector_training.h"
+#include "detect/yolo_net.h"
+#include "detector_loss.h"
+
+namespace conesight::train {
+
+namespace fs = std::filesystem;
+using detect::internal::YoloNet;
+
+std::string DetectorTrainOptions::validate() const {
+  if (train_data.empty()) return "train_data: at least one dataset is needed";
+  if (out.empty()) return "out: an output directory is needed";
+  if (std::string why = network.validate(); !why.empty() && !anchors_from_data) {
+    return "network: " + why;
+  }
+  if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
+  if (!(learning_rate > 0)) return "learning_rate: must be positive";
+  if (!(weight_decay >= 0)) return "weight_decay: must be >= 0";
+  if (epochs < 1) return "epochs: must be at least 1";
+  if (batch_size < 1) return "batch_size: must be at least 1";
+  if (checkpoint_every < 1) return "checkpoint_every: must be at least 1";
+  if (log_every < 1) return "log_every: must be at least 1";
+  if (threads < 1) return "threads: must be at least 1";
+  if (warmup_steps < 0) return "warmup_steps: must be >= 0";
+  if (stop_after_steps < 0) return "stop_after_steps: must be >= 0";
+  if (!(gains.cls >= 0 && gains.bg >= 0 && gains.fg >= 0 && gains.xy >= 0 && gains.wh >= 0)) {
+    return "loss gains must be >= 0";
+  }
+  if (std::string why = augment.validate(); !why.empty()) return "augment: " + why;
+  return {};
+}
+
+namespace {
+
+struct SampleRef {
+  std::size_t dataset = 0, index = 0;
+};
+
+struct Data {
+  std::vector<io::YoloDataset> sets;
+  std::vector<SampleRef> samples;
+  std::size_t boxes = 0;
+};
+
+Data open_all(const std::vector<fs::path>& dirs, std::vector<detect::BoxSize>* sizes,
+              const std::function<void(const std::string&)>& log) {
+  Data d;
+  for (const auto& dir : dirs) {
+    d.sets.push_back(io::open_yolo_dataset(dir));
+    const auto& ds = d.sets.back();
+    for (std::size_t i = 0; i < ds.images.size(); ++i) {
+      d.samples.push_back({d.sets.size() - 1, i});
+      if (sizes != nullptr) {
+        auto s = io::load_yolo_sample(ds, i, false);
+        if (!s) {
+          log("skipping: " + s.error().message);
+          d.samples.pop_back();
+          continue;
+        }
+        for (const auto& b : s->boxes) sizes->push_back({b.box.width(), b.box.height()});
+        d.boxes += s->boxes.size();
+      }
+    }
+  }
+  return d;
+}
+
+std::string fmt(double v, int precision = 4) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(precision) << v;
+  return s.str();
+}
+
+std::string duration(double s) {
+  const int m = static_cast<int>(s / 60);
+  return m >= 60 ? std::to_string(m / 60) + "h" + std::to_string(m % 60) + "m"
+                 : std::to_string(m) + "m" + std::to_string(static_cast<int>(s) % 60) + "s";
+}
+
+double learning_rate_at(const DetectorTrainOptions& o, int step, int total) {
+  if (step < o.warmup_steps) return o.learning_rate * (step + 1) / (o.warmup_steps + 1);
+  const double t = total > o.warmup_steps
+                       ? static_cast<double>(step - o.warmup_steps) / (total - o.warmup_steps)
+                       : 1.0;
+  return o.learning_rate * (0.05 + 0.95 * 0.5 * (1 + std::cos(M_PI * std::min(1.0, t))));
+}
+
+std::unique_ptr<torch::optim::Optimizer> make_optimizer(const DetectorTrainOptions& o,
+                                                        YoloNet& net) {
+  if (o.optimizer == "sgd") {
+    return std::make_unique<torch::optim::SGD>(
+        net->parameters(), torch::optim::SGDOptions(o.learning_rate)
+                               .momentum(0.9)
+                               .nesterov(true)
+                               .weight_decay(o.weight_decay));
+  }
+  return std::make_unique<torch::optim::Adam>(
+      net->parameters(), torch::optim::AdamOptions(o.learning_rate).weight_decay(o.weight_decay));
+}
+
+void set_lr(torch::optim::Optimizer& opt, double lr) {
+  for (auto& g : opt.param_groups()) g.options().set_lr(lr);
+}
+
+nlohmann::json record_json(const EpochRecord& r) {
+  return {{"epoch", r.epoch},     {"step", r.step},         {"seconds", r.seconds},
+          {"lr", r.learning_rate}, {"loss", r.loss},         {"loss_xy", r.loss_xy},
+          {"loss_wh", r.loss_wh}, {"loss_cls", r.loss_cls}, {"loss_fg", r.loss_fg},
+          {"loss_bg", r.loss_bg}, {"val_map50", r.val_map50}, {"val_precision", r.val_precision},
+          {"val_recall", r.val_recall}};
+}
+
+EpochRecord record_from_json(const nlohmann::json& j) {
+  EpochRecord r;
+  r.epoch = j.at("epoch");
+  r.step = j.at("step");
+  r.seconds = j.at("seconds");
+  r.learning_rate = j.at("lr");
+  r.loss = j.at("loss");
+  r.loss_xy = j.at("loss_xy");
+  r.loss_wh = j.at("loss_wh");
+  r.loss_cls = j.at("loss_cls");
+  r.loss_fg = j.at("loss_fg");
+  r.loss_bg = j.at("loss_bg");
+  r.val_map50 = j.at("val_map50");
+  r.val_precision = j.at("val_precision");
+  r.val_recall = j.at("val_recall");
+  return r;
+}
+
+void write_csv(const fs::path& path, const std::vector<EpochRecord>& rows) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << "epoch,step,seconds,lr,loss,loss_xy,loss_wh,loss_cls,loss_fg,loss_bg,val_map50,"
+           "val_precision,val_recall\n";
+    for (const auto& r : rows) {
+      out << r.epoch << ',' << r.step << ',' << fmt(r.seconds, 1) << ',' << r.learning_rate << ','
+          << fmt(r.loss, 5) << ',' << fmt(r.loss_xy, 5) << ',' << fmt(r.loss_wh, 5) << ','
+          << fmt(r.loss_cls, 5) << ',' << fmt(r.loss_fg, 5) << ',' << fmt(r.loss_bg, 6) << ','
+          << fmt(r.val_map50) << ',' << fmt(r.val_precision) << ',' << fmt(r.val_recall) << '\n';
+    }
+    if (!out) throw std::runtime_error(path.string() + ": cannot write");
+  }
+  fs::rename(tmp, path);
+}
+
+struct Checkpoint {
+  int epoch = 0, step_in_epoch = 0, global_step = 0;
+  double seconds = 0;
+  std::vector<EpochRecord> records;
+};
+
+void save_checkpoint(const fs::path& out, YoloNet& net, torch::optim::Optimizer& opt,
+                     const Checkpoint& c, const nlohmann::json& meta) {
+  const fs::path tmp = out / "checkpoint.tmp", dst = out / "checkpoint";
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  detect::internal::save_model(net, meta, tmp / "model.pt");
+  torch::serialize::OutputArchive oa;
+  opt.save(oa);
+  oa.save_to((tmp / "optimizer.pt").string());
+  nlohmann::json recs = nlohmann::json::array();
+  for (const auto& r : c.records) recs.push_back(record_json(r));
+  std::ofstream(tmp / "state.json")
+      << nlohmann::json{{"epoch", c.epoch},
+                        {"step_in_epoch", c.step_in_epoch},
+                        {"global_step", c.global_step},
+                        {"seconds", c.seconds},
+                        {"records", recs}}
+             .dump(2);
+  const fs::path old = out / "checkpoint.old";
+  fs::remove_all(old);
+  std::error_code ec;
+  fs::rename(dst, old, ec);  // absent on the first checkpoint
+  fs::rename(tmp, dst);
+  fs::remove_all(old);
+}
+
+/// Runs the network over a dataset and scores it.
+eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min_height,
+                                      const std::function<void(const std::string&)>& log) {
+  net->eval();
+  c10::InferenceMode guard;
+  eval::DetectionMetricsOptions mo;
+  mo.min_height_px = min_height;
+  mo.score_threshold = detect::DetectorOptions{}.score_threshold;
+  eval::DetectionEvaluator ev(mo);
+  const detect::DetectorOptions dopt;
+  for (const auto& ref : data.samples) {
+    auto s = io::load_yolo_sample(data.sets[ref.dataset], ref.index);
+    if (!s) {
+      log("validation: skipping " + s.error().message);
+      continue;
+    }
+    const torch::Tensor x =
+        detect::internal::images_to_tensor({s->image}, net->config.max_stride())
+            .contiguous(torch::MemoryFormat::ChannelsLast);
+    std::vector<torch::Tensor> heads = net->forward(x);
+    std::vector<detect::HeadView> views;
+    for (auto& h : heads) {
+      h = h[0].contiguous();
+      views.push_back({h.data_ptr<float>(), static_cast<int>(h.size(0)),
+                       static_cast<int>(h.size(1)), static_cast<int>(h.size(2))});
+    }
+    auto dets = detect::non_max_suppression(
+        detect::decode_heads(views, net->config, 0.01, s->width, s->height),
+        dopt.nms_iou_threshold, dopt.class_agnostic_nms, dopt.max_detections);
+    std::vector<eval::TruthBox> truth;
+    for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
+    ev.add_image(dets, truth);
+  }
+  net->train();
+  return ev.compute();
+}
+
+}  // namespace
+
+void write_untrained_model(const detect::NetworkConfig& network, std::uint64_t seed,
+                           const fs::path& path) {
+  torch::manual_seed(seed);
+  YoloNet net(network);
+  detect::internal::init_head_biases(net);
+  detect::internal::save_model(net, {{"trained", false}}, path);
+}
+
+TrainResult train_detector(const DetectorTrainOptions& o,
+                           const std::function<void(const std::string&)>& log) {
+  if (std::string why = o.validate(); !why.empty()) {
+    throw std::invalid_argument("train detector: " + why);
+  }
+  torch::set_num_threads(o.threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<detect::BoxSize> sizes;
+  Data train = open_all(o.train_data, &sizes, log);
+  if (train.samples.empty()) throw std::runtime_error("train detector: no training images");
+  Data val;
+  if (!o.val_data.empty()) val = open_all(o.val_data, nullptr, log);
+  log("training data: " + std::to_string(train.samples.size()) + " images, " +
+      std::to_string(train.boxes) + " boxes in " + std::to_string(train.sets.size()) +
+      " datasets; validation: " + std::to_string(val.samples.size()) + " images");
+
+  std::error_code ec;
+  fs::create_directories(o.out, ec);
+  if (ec) throw std::runtime_error(o.out.string() + ": cannot create: " + ec.message());
+  const fs::path ckpt_dir = o.out / "checkpoint";
+  Checkpoint state;
+  YoloNet net{nullptr};
+  if (o.resume) {
+    if (!fs::exists(ckpt_dir / "state.json")) {
+      throw std::runtime_error(ckpt_dir.string() + ": no checkpoint to resume from");
+    }
+    net = detect::internal::load_model(ckpt_dir / "model.pt").net;
+    std::ifstream in(ckpt_dir / "state.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    state.epoch = j.at("epoch");
+    state.step_in_epoch = j.at("step_in_epoch");
+    state.global_step = j.at("global_step");
+    state.seconds = j.at("seconds");
+    for (const auto& r : j.at("records")) state.records.push_back(record_from_json(r));
+    log("resuming from " + ckpt_dir.string() + " at epoch " + std::to_string(state.epoch + 1) +
+        ", step " + std::to_string(state.global_step));
+  } else if (!o.init_model.empty()) {
+    net = detect::internal::load_model(o.init_model).net;
+    log("initial weights from " + o.init_model.string() + " (" + net->config.name + ")");
+  } else {
+    detect::NetworkConfig cfg = o.network;
+    if (o.anchors_from_data) {
+      if (sizes.empty()) throw std::runtime_error("train detector: the training data has no boxes");
+      const auto a = detect::kmeans_anchors(sizes, cfg.num_heads * cfg.anchors_per_head, o.seed);
+      if (static_cast<int>(a.anchors.size()) == cfg.num_heads * cfg.anchors_per_head) {
+        cfg.anchors = a.anchors;
+      }
+      std::string s;
+      for (const auto& an : cfg.anchors) s += " " + fmt(an.width, 1) + "x" + fmt(an.height, 1);
+      log("anchors (k-means, mean IoU " + fmt(a.mean_best_iou, 3) + "):" + s);
+    }
+    if (std::string why = cfg.validate(); !why.empty()) {
+      throw std::invalid_argument("train detector: network: " + why);
+    }
+    torch::manual_seed(o.seed);
+    net = YoloNet(cfg);
+    detect::internal::init_head_biases(net);
+  }
+  net->train();
+  const detect::NetworkConfig& cfg = net->config;
+  log("network '" + cfg.name + "': " + fmt(cfg.gflops(cfg.input_width, cfg.input_height), 2) +
+      " GFLOP at " + std::to_string(cfg.input_width) + "x" + std::to_string(cfg.input_height));
+  auto opt = make_optimizer(o, net);
+  if (o.resume && fs::exists(ckpt_dir / "optimizer.pt")) {
+    torch::serialize::InputArchive ia;
+    ia.load_from((ckpt_dir / "optimizer.pt").string());
+    opt->load(ia);
+  }
+  {
+    nlohmann::json j = {{"train_data", nlohmann::json::array()},
+                        {"val_data", nlohmann::json::array()},
+                        {"network", detect::to_json(cfg)},
+                        {"optimizer", o.optimizer},
+                        {"learning_rate", o.learning_rate},
+                        {"weight_decay", o.weight_decay},
+                        {"epochs", o.epochs},
+                        {"batch_size", o.batch_size},
+                        {"seed", o.seed},
+                        {"threads", o.threads},
+                        {"gains",
+                         {{"cls", o.gains.cls},
+                          {"bg", o.gains.bg},
+                          {"fg", o.gains.fg},
+                          {"xy", o.gains.xy},
+                          {"wh", o.gains.wh}}},
+                        {"augment", o.augment.enabled}};
+    for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
+    for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
+    std::ofstream(o.out / "options.json") << j.dump(2);
+  }
+
+  const int n = static_cast<int>(train.samples.size());
+  const int per_epoch = std::max(1, n / o.batch_size);  // drop the last partial batch
+  const int total = per_epoch * o.epochs;
+  const nlohmann::json meta = {{"trained", true}, {"train_images", n}};
+  double run_start = state.seconds;
+  auto elapsed = [&] {
+    return run_start + std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  int steps_this_run = 0;
+  const auto rate_t0 = std::chrono::steady_clock::now();
+  for (int epoch = state.epoch; epoch < o.epochs; ++epoch) {
+    std::vector<int> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    core::Rng shuffle(core::Rng::derive(o.seed, 0x5417, static_cast<std::uint64_t>(epoch)));
+    for (int i = n - 1; i > 0; --i) std::swap(order[i], order[shuffle.uniform_int(0, i)]);
+    double sums[6] = {0, 0, 0, 0, 0, 0};
+    int counted = 0;
+    for (int b = state.step_in_epoch; b < per_epoch; ++b) {
+      std::vector<cv::Mat> images;
+      std::vector<std::vector<io::YoloBox>> truth;
+      for (int k = 0; k < o.batch_size; ++k) {
+        const int si = order[b * o.batch_size + k];
+        const SampleRef& ref = train.samples[si];
+        auto s = io::load_yolo_sample(train.sets[ref.dataset], ref.index);
+        if (!s) {
+          log("skipping: " + s.error().message);
+          continue;
+        }
+        core::Rng rng(core::Rng::derive(o.seed, static_cast<std::uint64_t>(epoch),
+                                        static_cast<std::uint64_t>(si)));
+        AugmentedSample a =
+            augment(s->image, s->boxes, cfg.input_width, cfg.input_height, o.augment, rng);
+        images.push_back(a.image);
+        truth.push_back(std::move(a.boxes));
+      }
+      if (images.empty()) continue;
+      const double lr = learning_rate_at(o, state.global_step, total);
+      set_lr(*opt, lr);
+      // Channels-last lets oneDNN skip a layout reorder at every convolution (~1.4x here).
+      const torch::Tensor x = detect::internal::images_to_tensor(images, cfg.max_stride())
+                                  .contiguous(torch::MemoryFormat::ChannelsLast);
+      internal::LossTerms L = internal::yolo_loss(net->forward(x), truth, cfg, o.gains);
+      opt->zero_grad();
+      L.total.backward();
+      opt->step();
+      const double vals[6] = {L.total.item<double>(), L.xy.item<double>(), L.wh.item<double>(),
+                              L.cls.item<double>(),   L.fg.item<double>(), L.bg.item<double>()};
+      if (!std::isfinite(vals[0])) {
+        throw std::runtime_error("train detector: the loss diverged (not finite) at step " +
+                                 std::to_string(state.global_step) +
+                                 "; lower --learning-rate");
+      }
+      for (int t = 0; t < 6; ++t) sums[t] += vals[t];
+      ++counted;
+      ++state.global_step;
+      ++steps_this_run;
+      state.step_in_epoch = b + 1;
+      if (state.global_step % o.log_every == 0 || state.global_step == total) {
+        const double dt =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - rate_t0).count();
+        const double sps = steps_this_run / std::max(dt, 1e-9);
+        log("epoch " + std::to_string(epoch + 1) + "/" + std::to_string(o.epochs) + " step " +
+            std::to_string(state.global_step) + "/" + std::to_string(total) + " loss " +
+            fmt(vals[0]) + " (xy " + fmt(vals[1]) + " wh " + fmt(vals[2]) + " cls " +
+            fmt(vals[3]) + " fg " + fmt(vals[4]) + " bg " + fmt(vals[5], 5) + ") lr " +
+            fmt(lr, 6) + ", " + fmt(sps * o.batch_size, 1) + " img/s, ETA " +
+            duration((total - state.global_step) / std::max(sps, 1e-9)));
+      }
+      if (o.stop_after_steps > 0 && state.global_step >= o.stop_after_steps &&
+          state.global_step < total) {
+        state.epoch = epoch;
+        state.seconds = elapsed();
+        save_checkpoint(o.out, net, *opt, state, meta);
+        log("stopped after " + std::to_string(state.global_step) + " steps (checkpoint in " +
+            (o.out / "checkpoint").string() + "; --resume continues)");
+        TrainResult partial;
+        partial.epochs = state.records;
+        partial.steps = state.global_step;
+        partial.seconds = elapsed();
+        return partial;
+      }
+      if (state.global_step % o.checkpoint_every == 0) {
+        state.epoch = epoch;
+        state.seconds = elapsed();
+        save_checkpoint(o.out, net, *opt, state, meta);
+      }
+    }
+    EpochRecord r;
+    r.epoch = epoch + 1;
+    r.step = state.global_step;
+    r.learning_rate = learning_rate_at(o, std::max(0, state.global_step - 1), total);
+    if (counted > 0) {
+      r.loss = sums[0] / counted;
+      r.loss_xy = sums[1] / counted;
+      r.loss_wh = sums[2] / counted;
+      r.loss_cls = sums[3] / counted;
+      r.loss_fg = sums[4] / counted;
+      r.loss_bg = sums[5] / counted;
+    }
+    if (!val.samples.empty()) {
+      const eval::DetectionMetrics m = validate_model(net, val, o.val_min_height_px, log);
+      r.val_map50 = m.map50;
+      r.val_precision = m.precision;
+      r.val_recall = m.recall;
+    }
+    r.seconds = elapsed();
+    state.records.push_back(r);
+    log("epoch " + std::to_string(r.epoch) + " done: mean loss " + fmt(r.loss) +
+        (r.val_map50 >= 0 ? ", validation mAP@0.5 " + fmt(r.val_map50, 3) + " (P " +
+                                fmt(r.val_precision, 3) + ", R " + fmt(r.val_recall, 3) + ")"
+                          : std::string()) +
+        ", " + duration(r.seconds));
+    write_csv(o.out / "log.csv", state.records);
+    state.epoch = epoch + 1;
+    state.step_in_epoch = 0;
+    state.seconds = elapsed();
+    save_checkpoint(o.out, net, *opt, state, meta);
+  }
+  TrainResult result;
+  result.model = o.out / "model.pt";
+  nlohmann::json final_meta = meta;
+  final_meta["epochs"] = o.epochs;
+  final_meta["steps"] = state.global_step;
+  final_meta["seed"] = o.seed;
+  if (!state.records.empty()) final_meta["val_map50"] = state.records.back().val_map50;
+  net->eval();
+  detect::internal::save_model(net, final_meta, result.model);
+  result.epochs = state.records;
+  result.steps = state.global_step;
+  result.seconds = elapsed();
+  log("wrote " + result.model.string() + " after " + std::to_string(result.steps) + " steps, " +
+      duration(result.seconds));
+  return result;
+}
+
+namespace {
+
+template <typename T>
+T scalar(const YAML::Node& n, const std::string& file, const std::string& key) {
+  try {
+    return n.as<T>();
+  } catch (const YAML::Exception&) {
+    throw core::ConfigError(file, key, "wrong type");
+  }
+}
+
+}  // namespace
+
+void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
+  const std::string f = file.string();
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(f);
+  } catch (const YAML::BadFile&) {
+    throw core::ConfigError(f, "", "cannot read the file");
+  } catch (const YAML::Exception& e) {
+    throw core::ConfigError(f, "", std::string("not valid YAML: ") + e.what());
+  }
+  if (!root.IsMap()) throw core::ConfigError(f, "", "must be a mapping of keys");
+  for (const auto& kv : root) {
+    const std::string key = kv.first.as<std::string>();
+    const YAML::Node& v = kv.second;
+    if (key == "network") {
+      if (!v.IsMap()) throw core::ConfigError(f, key, "must be a mapping");
+      if (v["preset"]) {
+        try {
+          o.network = detect::network_preset(scalar<std::string>(v["preset"], f, "network.preset"));
+        } catch (const std::invalid_argument& e) {
+          throw core::ConfigError(f, "network.preset", e.what());
+        }
+      }
+      for (const auto& nk : v) {
+        const std::string k = nk.first.as<std::string>(), full = "network." + k;
+        if (k == "preset") continue;
+        if (k == "stem_channels") o.network.stem_channels = scalar<int>(nk.second, f, full);
+        else if (k == "stem_stride") o.network.stem_stride = scalar<int>(nk.second, f, full);
+        else if (k == "neck_convs") o.network.neck_convs = scalar<int>(nk.second, f, full);
+        else if (k == "stages") {
+          o.network.stages.clear();
+          for (const auto& s : nk.second) {
+            if (!s.IsSequence() || s.size() != 2) {
+              throw core::ConfigError(f, full, "each stage is [channels, blocks]");
+            }
+            o.network.stages.push_back({scalar<int>(s[0], f, full), scalar<int>(s[1], f, full)});
+          }
+        } else if (k == "input_width") o.network.input_width = scalar<int>(nk.second, f, full);
+        else if (k == "input_height") o.network.input_height = scalar<int>(nk.second, f, full);
+        else throw core::ConfigError(f, full, "unknown key");
+      }
+      if (std::string why = o.network.validate(); !why.empty()) {
+        throw core::ConfigError(f, "network", why);
+      }
+    } else if (key == "loss") {
+      for (const auto& lk : v) {
+        const std::string k = lk.first.as<std::string>(), full = "loss." + k;
+        const double x = scalar<double>(lk.second, f, full);
+        if (!(x >= 0)) throw core::ConfigError(f, full, "must be >= 0");
+        if (k == "cls") o.gains.cls = x;
+        else if (k == "bg") o.gains.bg = x;
+        else if (k == "fg") o.gains.fg = x;
+        else if (k == "xy") o.gains.xy = x;
+        else if (k == "wh") o.gains.wh = x;
+        else if (k == "ignore_iou") o.gains.ignore_iou = x;
+        else throw core::ConfigError(f, full, "unknown key");
+      }
+    } else if (key == "augment") {
+      for (const auto& ak : v) {
+        const std::string k = ak.first.as<std::string>(), full = "augment." + k;
+        auto& a = o.augment;
+        if (k == "enabled") a.enabled = scalar<bool>(ak.second, f, full);
+        else if (k == "scale_min") a.scale_min = scalar<double>(ak.second, f, full);
+        else if (k == "scale_max") a.scale_max = scalar<double>(ak.second, f, full);
+        else if (k == "aspect") a.aspect = scalar<double>(ak.second, f, full);
+        else if (k == "flip_probability") a.flip_probability = scalar<double>(ak.second, f, full);
+        else if (k == "hue_shift_deg") a.hue_shift_deg = scalar<double>(ak.second, f, full);
+        else if (k == "saturation") a.saturation = scalar<double>(ak.second, f, full);
+        else if (k == "value") a.value = scalar<double>(ak.second, f, full);
+        else if (k == "blur_probability") a.blur_probability = scalar<double>(ak.second, f, full);
+        else if (k == "noise_probability") a.noise_probability = scalar<double>(ak.second, f, full);
+        else if (k == "jpeg_probability") a.jpeg_probability = scalar<double>(ak.second, f, full);
+        else if (k == "occlusion_probability") a.occlusion_probability = scalar<double>(ak.second, f, full);
+        else throw core::ConfigError(f, full, "unknown key");
+      }
+      if (std::string why = o.augment.validate(); !why.empty()) {
+        throw core::ConfigError(f, "augment", why);
+      }
+    } else if (key == "optimizer") {
+      o.optimizer = scalar<std::string>(v, f, key);
+      if (o.optimizer != "adam" && o.optimizer != "sgd") {
+        throw core::ConfigError(f, key, "must be 'adam' or 'sgd'");
+      }
+    } else if (key == "learning_rate") o.learning_rate = scalar<double>(v, f, key);
+    else if (key == "weight_decay") o.weight_decay = scalar<double>(v, f, key);
+    else if (key == "warmup_steps") o.warmup_steps = scalar<int>(v, f, key);
+    else if (key == "epochs") o.epochs = scalar<int>(v, f, key);
+    else if (key == "batch_size") o.batch_size = scalar<int>(v, f, key);
+    else if (key == "checkpoint_every") o.checkpoint_every = scalar<int>(v, f, key);
+    else if (key == "log_every") o.log_every = scalar<int>(v, f, key);
+    else if (key == "seed") o.seed = scalar<std::uint64_t>(v, f, key);
+    else if (key == "threads") o.threads = scalar<int>(v, f, key);
+    else if (key == "anchors_from_data") o.anchors_from_data = scalar<bool>(v, f, key);
+    else if (key == "val_min_height_px") o.val_min_height_px = scalar<double>(v, f, key);
+    else throw core::ConfigError(f, key, "unknown key");
+  }
+  DetectorTrainOptions check = o;
+  if (check.train_data.empty()) check.train_data = {"."};
+  if (check.out.empty()) check.out = ".";
+  if (std::string why = check.validate(); !why.empty()) throw core::ConfigError(f, "", why);
+}
+
+}  // namespace conesight::train

@@ -1,0 +1,169 @@
+// Scope: detect — network descriptions (presets, validation, JSON round trip, FLOPs), raw
+// head decoding against the box encoding, and loading models: good ones run on both
+// backends, bad files give errors naming the file.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "conesight/detect/detector.h"
+#include "conesight/detect/network.h"
+#include "conesight/train/detector_training.h"
+
+namespace conesight::detect {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() /
+                     ("conesight_detector_test_" + std::to_string(getpid())) / name;
+  fs::create_directories(p.parent_path());
+  return p;
+}
+
+TEST(Network, PresetsAreValidAndRoundTripThroughJson) {
+  for (const std::string name : {"compact", "yolov3", "tiny"}) {
+    const NetworkConfig c = network_preset(name);
+    EXPECT_EQ(c.validate(), "") << name;
+    const NetworkConfig back = network_config_from_json(to_json(c));
+    EXPECT_EQ(to_json(back), to_json(c)) << name;
+    EXPECT_EQ(c.head_stride(0), 8) << name;
+    EXPECT_EQ(c.head_stride(2), 32) << name;
+    EXPECT_EQ(c.max_stride(), 32) << name;
+  }
+  EXPECT_THROW(network_preset("yolov9"), std::invalid_argument);
+}
+
+TEST(Network, FlopsMatchAHandCount) {
+  // One stem conv and one stage, one head: count the multiply-adds by hand.
+  NetworkConfig c;
+  c.stem_channels = 4;
+  c.stem_stride = 2;
+  c.stages = {{8, 1}};
+  c.num_heads = 1;
+  c.neck_convs = 1;
+  c.anchors = {{4, 8}, {8, 16}, {16, 32}};
+  c.input_width = 64;
+  c.input_height = 32;
+  ASSERT_EQ(c.validate(), "");
+  const double s2 = 32 * 16, s4 = 16 * 8;  // output pixels at stride 2 and 4
+  const double macs = 9 * 3 * 4 * s2 + 9 * 4 * 8 * s4   // stem, downsample
+                      + (8 * 4 + 9 * 4 * 8) * s4         // residual block
+                      + 8 * 4 * s4 + 9 * 4 * 8 * s4      // neck 1x1, pre-head 3x3
+                      + 8 * 27 * s4;                     // head
+  EXPECT_NEAR(c.gflops(64, 32), 2 * macs / 1e9, 1e-12);
+}
+
+TEST(Network, ValidationNamesTheProblem) {
+  NetworkConfig c = compact_network();
+  c.anchors.pop_back();
+  EXPECT_NE(c.validate().find("anchors"), std::string::npos);
+  c = compact_network();
+  c.stages.resize(2);
+  EXPECT_NE(c.validate().find("stages"), std::string::npos);
+  nlohmann::json j = to_json(compact_network());
+  j.erase("anchors");
+  try {
+    network_config_from_json(j);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'anchors': missing"), std::string::npos);
+  }
+}
+
+TEST(Decode, RecoversTheEncodedBoxAndClass) {
+  const NetworkConfig c = compact_network();
+  const int per = 5 + c.num_classes;
+  // Heads for a 64x32 image: strides 8, 16, 32 -> grids 8x4, 4x2, 2x1; all cells silent.
+  std::vector<std::vector<float>> data;
+  std::vector<HeadView> views;
+  for (int h = 0; h < 3; ++h) {
+    const int rows = 32 / c.head_stride(h), cols = 64 / c.head_stride(h);
+    data.emplace_back(static_cast<std::size_t>(c.head_channels()) * rows * cols, -20.0f);
+  }
+  // One cone of anchor 4 (head 1, anchor 1), class yellow, box centred in cell (2, 1).
+  const core::Box truth{30.2, 13.1, 41.7, 30.4};
+  const BoxEncoding e = encode_box(truth, c.anchors[4], c.head_stride(1));
+  const int rows = 2, cols = 4, a = 1;
+  auto at = [&](int ch) -> float& {
+    return data[1][(static_cast<std::size_t>(a * per + ch) * rows + e.cell_y) * cols + e.cell_x];
+  };
+  at(0) = static_cast<float>(e.tx);
+  at(1) = static_cast<float>(e.ty);
+  at(2) = static_cast<float>(e.tw);
+  at(3) = static_cast<float>(e.th);
+  at(4) = 6.0f;        // objectness 0.9975
+  at(5 + 1) = 10.0f;   // yellow
+  for (int h = 0; h < 3; ++h) {
+    views.push_back({data[h].data(), c.head_channels(), 32 / c.head_stride(h),
+                     64 / c.head_stride(h)});
+  }
+  const auto dets = decode_heads(views, c, 0.5, 64, 32);
+  ASSERT_EQ(dets.size(), 1u);
+  EXPECT_EQ(dets[0].cone_class, core::ConeClass::kYellow);
+  EXPECT_NEAR(dets[0].box.x_min, truth.x_min, 1e-4);
+  EXPECT_NEAR(dets[0].box.y_max, truth.y_max, 1e-4);
+  // score = sigmoid(6) * softmax: the other three class logits are -20.
+  EXPECT_NEAR(dets[0].score, 1 / (1 + std::exp(-6.0)), 1e-6);
+  // Above the cone's score nothing is left.
+  EXPECT_TRUE(decode_heads(views, c, 0.999, 64, 32).empty());
+  views.pop_back();
+  EXPECT_THROW(decode_heads(views, c, 0.5, 64, 32), std::invalid_argument);
+}
+
+TEST(Detector, BadModelFilesGiveErrorsNamingTheFile) {
+  auto message = [](const fs::path& p) {
+    try {
+      Detector::load(p);
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const fs::path missing = scratch("missing.pt");
+  EXPECT_NE(message(missing).find("missing.pt: no such model file"), std::string::npos);
+  const fs::path junk = scratch("junk.pt");
+  std::ofstream(junk) << "not a model";
+  EXPECT_NE(message(junk).find("junk.pt: not a conesight detector model"), std::string::npos);
+  const fs::path other = scratch("model.tflite");
+  std::ofstream(other) << "x";
+  EXPECT_NE(message(other).find("unknown model type"), std::string::npos);
+  const fs::path cfg = scratch("lonely.cfg");
+  std::ofstream(cfg) << "[net]\n";
+  EXPECT_NE(message(cfg).find("lonely.weights: missing"), std::string::npos);
+  DetectorOptions bad;
+  bad.nms_iou_threshold = 0;
+  EXPECT_THROW(Detector::load(junk, bad), std::invalid_argument);
+}
+
+TEST(Detector, RunsBatchesAndReportsBadImagesPerImage) {
+  const fs::path model = scratch("tiny.pt");
+  train::write_untrained_model(tiny_network(), 3, model);
+  DetectorOptions o;
+  o.score_threshold = 0.0;  // an untrained net: keep everything, NMS bounds the count
+  o.max_detections = 7;
+  Detector det = Detector::load(model, o);
+  EXPECT_EQ(det.backend(), "libtorch");
+  cv::Mat a(100, 70, CV_8UC3, cv::Scalar(90, 120, 140)), grey(64, 64, CV_8UC1, cv::Scalar(50));
+  const auto out = det.detect({a, cv::Mat(), grey, a});
+  ASSERT_EQ(out.size(), 4u);
+  ASSERT_TRUE(out[0].ok());
+  EXPECT_FALSE(out[1].ok());
+  EXPECT_NE(out[1].error().message.find("empty image"), std::string::npos);
+  ASSERT_TRUE(out[2].ok());
+  ASSERT_TRUE(out[3].ok());
+  EXPECT_LE(out[0]->size(), 7u);
+  // The same image gives the same detections in a batch of two; boxes lie in the image.
+  ASSERT_EQ(out[0]->size(), out[3]->size());
+  for (std::size_t i = 0; i < out[0]->size(); ++i) {
+    EXPECT_NEAR((*out[0])[i].score, (*out[3])[i].score, 1e-5);
+    EXPECT_GE((*out[0])[i].box.x_min, -0.5);
+    EXPECT_LE((*out[0])[i].box.x_max, 69.5);
+    EXPECT_LE((*out[0])[i].box.y_max, 99.5);
+  }
+}
+
+}  // namespace
+}  // namespace conesight::detect

@@ -1,0 +1,368 @@
+// Scope: train — the five-term loss (zero at a perfect prediction, positive otherwise), a tiny
+// network overfitting a handful of images, same seed same run, resume equals an uninterrupted
+// run, the Darknet export running identically in OpenCV DNN, and bad data/config/model files.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <unistd.h>
+
+#include "conesight/core/random.h"
+#include "conesight/core/result.h"
+#include "conesight/detect/detector.h"
+#include "conesight/eval/detection_metrics.h"
+#include "conesight/train/detector_training.h"
+#include "detect/yolo_net.h"
+#include "train/detector_loss.h"
+
+namespace conesight::train {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() /
+                     ("conesight_train_test_" + std::to_string(getpid())) / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+// A YOLO dataset of n W x H images with 2-3 cone-like triangles each (blue, yellow, orange).
+fs::path write_dataset(const std::string& name, int n, int w, int h, std::uint64_t seed) {
+  const fs::path dir = scratch(name);
+  fs::create_directories(dir / "images");
+  fs::create_directories(dir / "labels");
+  std::ofstream(dir / "data.yaml")
+      << "nc: 4\nnames: [blue_cone, yellow_cone, orange_cone, large_orange_cone]\n";
+  core::Rng rng(seed);
+  const cv::Scalar colours[3] = {{200, 70, 20}, {20, 210, 230}, {10, 110, 250}};
+  for (int i = 0; i < n; ++i) {
+    cv::Mat img(h, w, CV_8UC3, cv::Scalar(70, 110, 90));
+    cv::Mat noise(h, w, CV_8UC3);
+    cv::RNG(seed + i).fill(noise, cv::RNG::UNIFORM, 0, 30);
+    img += noise;
+    std::ofstream labels(dir / "labels" / (std::to_string(i) + ".txt"));
+    const int cones = rng.uniform_int(2, 3);
+    for (int k = 0; k < cones; ++k) {
+      const int cls = rng.uniform_int(0, 2);
+      const int ch = rng.uniform_int(14, 26), cw = ch * 2 / 3;
+      const int x0 = (k * w) / cones + rng.uniform_int(2, w / cones - cw - 2);
+      const int y0 = rng.uniform_int(2, h - ch - 2);
+      const std::vector<cv::Point> tri = {{x0, y0 + ch - 1}, {x0 + cw - 1, y0 + ch - 1},
+                                          {x0 + (cw - 1) / 2, y0}};
+      cv::fillConvexPoly(img, tri, colours[cls]);
+      cv::line(img, {x0 + cw / 4, y0 + ch / 2}, {x0 + 3 * cw / 4, y0 + ch / 2},
+               cv::Scalar(240, 240, 240), 2);
+      labels << cls << ' '  // blue, yellow, orange: data.yaml's order
+             << (x0 + cw / 2.0) / w << ' ' << (y0 + ch / 2.0) / h << ' ' << double(cw) / w << ' '
+             << double(ch) / h << '\n';
+    }
+    cv::imwrite((dir / "images" / (std::to_string(i) + ".png")).string(), img);
+  }
+  return dir;
+}
+
+detect::NetworkConfig small_net(int w, int h) {
+  detect::NetworkConfig c = detect::tiny_network();
+  c.input_width = w;
+  c.input_height = h;
+  return c;
+}
+
+DetectorTrainOptions quick_options(const fs::path& data, const fs::path& out, int w, int h) {
+  DetectorTrainOptions o;
+  o.train_data = {data};
+  o.out = out;
+  o.network = small_net(w, h);
+  o.augment.enabled = false;
+  o.batch_size = 2;
+  o.epochs = 3;
+  o.warmup_steps = 0;
+  o.learning_rate = 3e-3;
+  o.checkpoint_every = 1000;
+  o.log_every = 1000;
+  return o;
+}
+
+void quiet(const std::string&) {}
+
+// --- the loss --------------------------------------------------------------------------
+
+struct PerfectHeads {
+  std::vector<torch::Tensor> heads;
+  std::vector<std::vector<io::YoloBox>> truth;
+};
+
+PerfectHeads perfect(const detect::NetworkConfig& c) {
+  PerfectHeads p;
+  const int A = c.anchors_per_head, per = 5 + c.num_classes;
+  p.truth = {{{core::ConeClass::kYellow, {10.2, 4.1, 17.9, 16.3}},
+              {core::ConeClass::kBlue, {30.0, 2.0, 52.5, 30.2}}}};
+  for (int h = 0; h < c.num_heads; ++h) {
+    const int H = c.input_height / c.head_stride(h), W = c.input_width / c.head_stride(h);
+    torch::Tensor t = torch::zeros({1, A, per, H, W});
+    t.select(2, 4).fill_(-40);  // confident background everywhere
+    p.heads.push_back(t);
+  }
+  for (const auto& b : p.truth[0]) {
+    int best = 0;
+    double best_iou = -1;
+    for (int k = 0; k < c.num_heads * A; ++k) {
+      const double v = detect::size_iou({b.box.width(), b.box.height()}, c.anchors[k]);
+      if (v > best_iou) best_iou = v, best = k;
+    }
+    const int h = best / A, a = best % A;
+    const auto e = detect::encode_box(b.box, c.anchors[best], c.head_stride(h));
+    auto cell = p.heads[h][0][a];
+    cell[0][e.cell_y][e.cell_x] = e.tx;
+    cell[1][e.cell_y][e.cell_x] = e.ty;
+    cell[2][e.cell_y][e.cell_x] = e.tw;
+    cell[3][e.cell_y][e.cell_x] = e.th;
+    cell[4][e.cell_y][e.cell_x] = 40;
+    for (int k = 0; k < c.num_classes; ++k) {
+      cell[5 + k][e.cell_y][e.cell_x] = k == static_cast<int>(b.cone_class) ? 40 : -40;
+    }
+  }
+  for (auto& t : p.heads) {
+    t = t.view({1, A * per, t.size(3), t.size(4)}).clone().set_requires_grad(true);
+  }
+  return p;
+}
+
+double max_grad(const std::vector<torch::Tensor>& heads) {
+  double m = 0;
+  for (const auto& t : heads) m = std::max(m, t.grad().abs().max().item<double>());
+  return m;
+}
+
+TEST(DetectorLoss, ZeroWithZeroGradientAtAPerfectPrediction) {
+  const detect::NetworkConfig c = small_net(64, 32);
+  PerfectHeads p = perfect(c);
+  const LossGains g;
+  internal::LossTerms L = internal::yolo_loss(p.heads, p.truth, c, g);
+  L.total.backward();
+  // float32: sigmoid(logit(f)) returns f to ~1e-8, which is what is left of the gradient.
+  EXPECT_LT(L.total.item<double>(), 1e-7);
+  EXPECT_LT(max_grad(p.heads), 1e-6);
+  // The positives were found: the foreground term is defined and ~0, not the empty fallback.
+  EXPECT_LT(L.fg.item<double>(), 1e-9);
+}
+
+TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
+  const detect::NetworkConfig c = small_net(64, 32);
+  const LossGains g;
+  // Each perturbation moves one term off its optimum.
+  const std::vector<std::pair<std::string, std::function<void(torch::Tensor&)>>> cases = {
+      {"xy", [](torch::Tensor& t) { t.add_(0.7); }},   // shifts every channel incl. x, y
+      {"bg", [](torch::Tensor& t) { t[0][4][0][0] = 3.0; }},
+  };
+  for (const auto& [name, change] : cases) {
+    PerfectHeads p = perfect(c);
+    {
+      torch::NoGradGuard ng;
+      for (auto& t : p.heads) change(t);
+    }
+    internal::LossTerms L = internal::yolo_loss(p.heads, p.truth, c, g);
+    L.total.backward();
+    EXPECT_GT(L.total.item<double>(), 1e-4) << name;
+    EXPECT_GT(max_grad(p.heads), 1e-5) << name;
+  }
+  // A wrong class alone: only the class term rises.
+  PerfectHeads p = perfect(c);
+  internal::LossTerms ok = internal::yolo_loss(p.heads, p.truth, c, g);
+  LossGains only_cls{1, 0, 0, 0, 0, 0.5};
+  {
+    torch::NoGradGuard ng;
+    for (auto& t : p.heads) {  // swaps which class is confident, at every anchor
+      for (int a = 0; a < c.anchors_per_head; ++a) t.narrow(1, a * (5 + c.num_classes) + 5, 4).neg_();
+    }
+  }
+  internal::LossTerms bad = internal::yolo_loss(p.heads, p.truth, c, only_cls);
+  EXPECT_GT(bad.cls.item<double>(), 10.0);
+  EXPECT_NEAR(bad.total.item<double>(), bad.cls.item<double>(), 1e-9);
+  EXPECT_LT(ok.cls.item<double>(), 1e-9);
+}
+
+// --- training --------------------------------------------------------------------------
+
+eval::DetectionMetrics score(const fs::path& model, const fs::path& data) {
+  detect::DetectorOptions o;
+  o.score_threshold = 0.01;
+  detect::Detector det = detect::Detector::load(model, o);
+  return eval::evaluate_detector(det, {io::open_yolo_dataset(data)}, {}, quiet).metrics;
+}
+
+TEST(DetectorTraining, ATinyNetworkOverfitsAHandfulOfImages) {
+  const fs::path data = write_dataset("overfit_data", 4, 128, 64, 5);
+  DetectorTrainOptions o = quick_options(data, scratch("overfit_out"), 128, 64);
+  o.epochs = 120;  // 240 steps of 2 images
+  o.learning_rate = 5e-3;
+  const TrainResult r = train_detector(o, quiet);
+  ASSERT_TRUE(fs::exists(r.model));
+  EXPECT_EQ(r.steps, 240);
+  EXPECT_LT(r.epochs.back().loss, 0.5 * r.epochs.front().loss);
+  // Seen images: essentially every cone found, with the right colour.
+  EXPECT_GT(score(r.model, data).map50, 0.9);
+}
+
+TEST(DetectorTraining, SameSeedSameRunAndResumeContinuesExactly) {
+  const fs::path data = write_dataset("resume_data", 6, 96, 64, 9);
+  DetectorTrainOptions a = quick_options(data, scratch("run_a"), 96, 64);
+  a.augment.enabled = true;  // augmentation must be reproducible too
+  const TrainResult ra = train_detector(a, quiet);
+  DetectorTrainOptions a2 = a;
+  a2.out = scratch("run_a2");
+  const TrainResult ra2 = train_detector(a2, quiet);
+  ASSERT_EQ(ra2.epochs.size(), 3u);
+  EXPECT_DOUBLE_EQ(ra.epochs[2].loss, ra2.epochs[2].loss);
+  // The same run interrupted after 4 of 9 steps (mid-epoch), then resumed.
+  DetectorTrainOptions b = a;
+  b.out = scratch("run_b");
+  b.stop_after_steps = 4;
+  const TrainResult rb1 = train_detector(b, quiet);
+  EXPECT_EQ(rb1.steps, 4);
+  EXPECT_TRUE(fs::exists(b.out / "checkpoint" / "state.json"));
+  b.stop_after_steps = 0;
+  b.resume = true;
+  const TrainResult rb = train_detector(b, quiet);
+  EXPECT_EQ(rb.steps, ra.steps);
+  // Epoch 3 ran whole after the resume in both: same mean loss.
+  ASSERT_EQ(ra.epochs.size(), 3u);
+  ASSERT_EQ(rb.epochs.size(), 3u);
+  EXPECT_DOUBLE_EQ(ra.epochs[2].loss, rb.epochs[2].loss);
+  // Same weights: same detections.
+  cv::Mat img = cv::imread((data / "images" / "0.png").string());
+  detect::DetectorOptions o;
+  o.score_threshold = 0.0;
+  const auto da = detect::Detector::load(ra.model, o).detect(img);
+  const auto db = detect::Detector::load(rb.model, o).detect(img);
+  ASSERT_TRUE(da.ok() && db.ok());
+  ASSERT_EQ(da->size(), db->size());
+  for (std::size_t i = 0; i < da->size(); ++i) {
+    EXPECT_NEAR((*da)[i].score, (*db)[i].score, 1e-6);
+    EXPECT_NEAR((*da)[i].box.x_min, (*db)[i].box.x_min, 1e-4);
+  }
+  // The CSV log has a header and one row per epoch.
+  std::ifstream csv(b.out / "log.csv");
+  std::string line;
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 4);
+}
+
+TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
+  const fs::path data = write_dataset("export_data", 4, 96, 64, 13);
+  DetectorTrainOptions o = quick_options(data, scratch("export_run"), 96, 64);
+  o.epochs = 2;  // batch-norm statistics away from their initial values
+  const TrainResult r = train_detector(o, quiet);
+  const fs::path stem = scratch("export_out") / "tiny";
+  detect::export_darknet(r.model, stem);
+  detect::DetectorOptions opt;
+  opt.score_threshold = 0.002;  // a barely trained net: low scores
+  opt.nms_iou_threshold = 1.0;  // no suppression, so that tiny differences cannot flip it
+  opt.max_detections = 5000;
+  detect::Detector native = detect::Detector::load(r.model, opt);
+  detect::Detector dnn = detect::Detector::load(stem.string() + ".cfg", opt);
+  EXPECT_EQ(dnn.backend(), "opencv-dnn");
+  cv::Mat img = cv::imread((data / "images" / "1.png").string());
+  cv::Mat odd;  // a size that needs padding
+  cv::copyMakeBorder(img, odd, 0, 7, 0, 11, cv::BORDER_REFLECT);
+  for (const cv::Mat& im : {img, odd}) {
+    const auto a = native.detect(im), b = dnn.detect(im);
+    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_GT(a->size(), 0u);
+    // Same count up to detections sitting on the threshold; each has its twin.
+    EXPECT_NEAR(static_cast<double>(a->size()), static_cast<double>(b->size()),
+                0.01 * a->size() + 1);
+    int twins = 0;
+    for (const auto& d : *a) {
+      for (const auto& e : *b) {
+        if (d.cone_class == e.cone_class && std::abs(d.score - e.score) < 1e-3 &&
+            std::abs(d.box.x_min - e.box.x_min) < 0.05 &&
+            std::abs(d.box.y_max - e.box.y_max) < 0.05) {
+          ++twins;
+          break;
+        }
+      }
+    }
+    EXPECT_GE(twins, static_cast<int>(0.99 * a->size()));
+  }
+}
+
+// --- bad input ---------------------------------------------------------------------------
+
+TEST(DetectorTraining, BadSamplesAreSkippedWithTheirFileNamed) {
+  const fs::path data = write_dataset("bad_data", 4, 96, 64, 17);
+  std::ofstream(data / "images" / "1.png", std::ios::trunc) << "corrupt";
+  fs::remove(data / "labels" / "2.txt");
+  DetectorTrainOptions o = quick_options(data, scratch("bad_out"), 96, 64);
+  o.epochs = 1;
+  std::string log;
+  const TrainResult r = train_detector(o, [&](const std::string& l) { log += l + "\n"; });
+  EXPECT_GE(r.steps, 1);
+  EXPECT_NE(log.find("2.txt"), std::string::npos) << log;
+  EXPECT_NE(log.find("1.png"), std::string::npos) << log;
+}
+
+TEST(DetectorTraining, UnknownClassNameAndBadOptionsAreClearErrors) {
+  const fs::path data = write_dataset("class_data", 1, 96, 64, 21);
+  std::ofstream(data / "data.yaml", std::ios::trunc) << "nc: 1\nnames: [traffic_light]\n";
+  DetectorTrainOptions o = quick_options(data, scratch("class_out"), 96, 64);
+  try {
+    train_detector(o, quiet);
+    FAIL() << "no error";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("data.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("traffic_light"), std::string::npos) << e.what();
+  }
+  o.optimizer = "rmsprop";
+  EXPECT_THROW(train_detector(o, quiet), std::invalid_argument);
+}
+
+TEST(DetectorModel, WrongShapeIsAClearError) {
+  // Weights of the tiny network under the description of the compact one.
+  detect::internal::YoloNet net(small_net(64, 32));
+  net->config = detect::compact_network();
+  const fs::path path = scratch("shape") / "wrong.pt";
+  detect::internal::save_model(net, {}, path);
+  try {
+    detect::Detector::load(path);
+    FAIL() << "no error";
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("wrong.pt: weight 'stem.conv.weight' has shape [8, 3, 3, 3], the network "
+                     "expects [16, 3, 3, 3]"),
+              std::string::npos)
+        << m;
+  }
+}
+
+TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
+  const fs::path dir = scratch("config");
+  auto error_of = [&](const std::string& yaml) {
+    std::ofstream(dir / "c.yaml", std::ios::trunc) << yaml;
+    DetectorTrainOptions o;
+    try {
+      load_train_config(dir / "c.yaml", o);
+    } catch (const core::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(error_of("epoch: 3\n").find("c.yaml: 'epoch': unknown key"), std::string::npos);
+  EXPECT_NE(error_of("loss: {bg: -1}\n").find("'loss.bg': must be >= 0"), std::string::npos);
+  EXPECT_NE(error_of("network: {preset: huge}\n").find("'network.preset'"), std::string::npos);
+  EXPECT_NE(error_of("batch_size: many\n").find("'batch_size': wrong type"), std::string::npos);
+  EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny}\nloss: {cls: 2}\n"), "no error");
+  DetectorTrainOptions o;
+  load_train_config(dir / "c.yaml", o);
+  EXPECT_EQ(o.epochs, 3);
+  EXPECT_EQ(o.network.name, "tiny");
+  EXPECT_EQ(o.gains.cls, 2);
+}
+
+}  // namespace
+}  // namespace conesight::train
