@@ -4,7 +4,9 @@
 # stereo-left camera, prepare them to the detector input (800x320), then train.
 # Every stage skips what is already there, so an interrupted run continues where it stopped
 # (training resumes from its last checkpoint).
-# Usage: scripts/train_detector.sh [WORK_DIR] [stage...]   stages: data train eval (default all)
+# Usage: scripts/train_detector.sh [WORK_DIR] [stage...]
+#   stages: data train eval finetune (default: data train eval; finetune is the optional
+#   fine-tuning on the public real set, run after them)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 work="${1:-$root/work/detector}"
@@ -57,11 +59,20 @@ if [[ " $stages " == *" train "* ]]; then
   for d in "$work"/prepared/val-*; do args+=(--val "$d"); done
   resume=()
   if [[ -f "$work/train/checkpoint/state.json" ]]; then resume=(--resume); fi
-  "$cs" train detector "${args[@]}" --network compact --epochs 12 --batch 8 \
-    --learning-rate 1e-3 --seed 1 --threads 2 --out "$work/train" "${resume[@]}"
+  if [[ ! -f "$work/train/model.pt" ]]; then
+    "$cs" train detector "${args[@]}" --network compact --epochs 12 --batch 8 \
+      --learning-rate 1e-3 --seed 1 --threads 2 --out "$work/train" "${resume[@]}"
+  fi
+  # Stage 2: 12 more epochs from stage 1 (configs/train/detector_stage2.yaml).
+  resume=()
+  if [[ -f "$work/train2/checkpoint/state.json" ]]; then resume=(--resume); fi
+  "$cs" train detector "${args[@]}" --init "$work/train/model.pt" \
+    --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 \
+    --threads 2 --out "$work/train2" "${resume[@]}"
   mkdir -p "$root/models/detector"
-  cp "$work/train/model.pt" "$root/models/detector/compact.pt"
-  cp "$work/train/log.csv" "$root/models/detector/compact_train_log.csv"
+  cp "$work/train2/model.pt" "$root/models/detector/compact.pt"
+  cp "$work/train/log.csv" "$root/models/detector/compact_train_log_stage1.csv"
+  cp "$work/train2/log.csv" "$root/models/detector/compact_train_log_stage2.csv"
 fi
 
 if [[ " $stages " == *" eval "* ]]; then
@@ -76,4 +87,36 @@ if [[ " $stages " == *" eval "* ]]; then
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
       --min-height 8 --json "$work/eval_bgracing.json" --plots "$work/plots_bgracing"
   fi
+fi
+
+if [[ " $stages " == *" finetune "* ]]; then
+  # Fine-tuning on the real bgracing set: runs autox and skidpad train, run autox6 is held out
+  # (whole runs, so that no frame of the held-out run has a near-twin in training).
+  real="$root/../shared/data/real/bgracing"
+  split() {  # name pattern...
+    local out="$work/real/$1"; shift
+    rm -rf "$out"; mkdir -p "$out/images" "$out/labels"
+    cp "$real/data.yaml" "$out/"
+    for pat in "$@"; do
+      for img in "$real"/images/$pat; do
+        local stem; stem="$(basename "${img%.*}")"
+        cp "$img" "$out/images/"
+        cp "$real/labels/$stem.txt" "$out/labels/"
+      done
+    done
+  }
+  split bgracing-train 'autox_*' 'skidpad*'
+  split bgracing-holdout 'autox6_*'
+  resume=()
+  if [[ -f "$work/finetune/checkpoint/state.json" ]]; then resume=(--resume); fi
+  "$cs" train detector --init "$root/models/detector/compact.pt" \
+    --data "$work/real/bgracing-train" --val "$work/real/bgracing-holdout" --val-min-height 8 \
+    --epochs 20 --batch 8 --learning-rate 3e-4 --seed 2 --threads 2 --out "$work/finetune" \
+    "${resume[@]}"
+  cp "$work/finetune/model.pt" "$root/models/detector/compact_finetuned_bgracing.pt"
+  cp "$work/finetune/log.csv" "$root/models/detector/compact_finetuned_bgracing_train_log.csv"
+  for m in compact compact_finetuned_bgracing; do
+    "$cs" eval detector --model "$root/models/detector/$m.pt" --data "$work/real/bgracing-holdout" \
+      --min-height 8 --json "$work/eval_holdout_$m.json" --plots "$work/plots_holdout_$m"
+  done
 fi

@@ -57,4 +57,33 @@ if(CONESIGHT_ENABLE_TESTS)
     ${smoke}/rec_a --source detector --json ${smoke}/never.json)
   set_tests_properties(cli.eval.depth.unknown_source PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "only 'oracle'")
+
+  # The detector commands on the smoke recording's YOLO export: a tiny network, one epoch.
+  add_test(NAME cli.train.detector.help COMMAND conesight train detector --help)
+  set_tests_properties(cli.train.detector.help PROPERTIES PASS_REGULAR_EXPRESSION "--resume")
+  add_test(NAME cli.train.detector COMMAND conesight train detector --data ${smoke}/yolo
+    --val ${smoke}/yolo --network tiny --epochs 1 --batch 1 --out ${smoke}/train
+    --config ${PROJECT_SOURCE_DIR}/configs/train/detector.yaml)
+  set_tests_properties(cli.train.detector PROPERTIES DEPENDS cli.dataset.yolo
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "validation mAP@0.5 [0-9.]+.*wrote .*model.pt")
+  add_test(NAME cli.eval.detector COMMAND conesight eval detector --model ${smoke}/train/model.pt
+    --data ${smoke}/yolo --min-height 4 --json ${smoke}/detector.json --plots ${smoke}/plots)
+  set_tests_properties(cli.eval.detector PROPERTIES DEPENDS cli.train.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "mAP@0.5 [0-9.]+.*wrote .*iou_by_height.png")
+  add_test(NAME cli.export.detector COMMAND conesight export detector
+    --model ${smoke}/train/model.pt --out ${smoke}/darknet/tiny)
+  set_tests_properties(cli.export.detector PROPERTIES DEPENDS cli.train.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "wrote .*tiny.cfg")
+  add_test(NAME cli.eval.detector.darknet COMMAND conesight eval detector
+    --model ${smoke}/darknet/tiny.cfg --data ${smoke}/yolo --json ${smoke}/detector_dnn.json)
+  set_tests_properties(cli.eval.detector.darknet PROPERTIES DEPENDS cli.export.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "opencv-dnn backend")
+  add_test(NAME cli.eval.detector.bad_model COMMAND conesight eval detector
+    --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/yolo --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.detector.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "README.md: unknown model type")
 endif()

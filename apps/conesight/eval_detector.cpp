@@ -5,6 +5,8 @@
 #include <iostream>
 #include <memory>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "commands.h"
 #include "conesight/eval/detection_metrics.h"
 
@@ -12,7 +14,8 @@ namespace conesight::cli {
 namespace {
 
 struct EvalDetectorFlags {
-  std::string model, json, plots;
+  std::string model, json, plots, draw;
+  int draw_count = 20;
   std::vector<std::string> data;
   double min_height = 0;
   std::optional<double> threshold, nms;
@@ -31,9 +34,17 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   eval::DetectionMetricsOptions mo;
   mo.min_height_px = f.min_height;
   mo.score_threshold = operating;
-  const auto r = eval::evaluate_detector(det, sets, mo, [](const std::string& line) {
-    std::cerr << "eval detector: " << line << "\n";
-  });
+  int drawn = 0;
+  if (!f.draw.empty()) std::filesystem::create_directories(f.draw);
+  const auto r = eval::evaluate_detector(
+      det, sets, mo, [](const std::string& line) { std::cerr << "eval detector: " << line << "\n"; },
+      [&](const io::YoloSample& s, const std::vector<detect::Detection>& dets) {
+        if (f.draw.empty() || drawn >= f.draw_count) return;
+        const std::string name = std::to_string(drawn++) + "_" +
+                                 std::filesystem::path(s.image_path).stem().string() + ".png";
+        cv::imwrite((std::filesystem::path(f.draw) / name).string(),
+                    eval::draw_detections(s.image, s.boxes, dets, operating));
+      });
   const auto& m = r.metrics;
   std::cerr << std::fixed << std::setprecision(3) << "eval detector: " << r.images << " images ("
             << r.skipped << " skipped), " << det.backend() << " backend, "
@@ -102,6 +113,9 @@ void add_eval_detector_command(CLI::App& ev) {
   c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
   c->add_option("--json", f->json, "Write the metrics here")->required();
+  c->add_option("--draw", f->draw,
+                "Write the first images with truth (white) and detections (class colour) here");
+  c->add_option("--draw-count", f->draw_count, "How many images --draw writes (20)");
   c->add_option("--plots", f->plots, "Write pr_curve.png and iou_by_height.png here");
   c->callback([f] { run_eval_detector(*f); });
 }

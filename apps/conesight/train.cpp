@@ -21,6 +21,8 @@ struct TrainFlags {
 
 void run_train_detector(const TrainFlags& f) {
   train::DetectorTrainOptions o;
+  // The config file first: flags on the command line override it.
+  if (!f.config.empty()) train::load_train_config(f.config, o);
   if (!f.preset.empty()) {
     try {
       o.network = detect::network_preset(f.preset);
@@ -28,7 +30,6 @@ void run_train_detector(const TrainFlags& f) {
       throw UserError(std::string("--network: ") + e.what());
     }
   }
-  if (!f.config.empty()) train::load_train_config(f.config, o);
   for (const auto& d : f.data) o.train_data.push_back(d);
   for (const auto& d : f.val) o.val_data.push_back(d);
   o.out = f.out;

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
 
 namespace conesight::eval {
 
@@ -10,12 +13,15 @@ DetectionEvaluator::DetectionEvaluator(DetectionMetricsOptions options)
 
 void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detections,
                                    const std::vector<TruthBox>& truth_in) {
-  std::vector<TruthBox> truth;
-  for (const auto& t : truth_in)
-    if (t.box.height() >= options_.min_height_px) truth.push_back(t);
-  std::vector<detect::Detection> dets;
-  for (const auto& d : detections)
-    if (d.box.height() >= options_.min_height_px) dets.push_back(d);
+  // Boxes below min_height are ignored, not wrong (KITTI/COCO "don't care"): truth below it
+  // is not counted, and a detection is ignored when it matches such a truth box or is itself
+  // below it. Filtering both lists independently instead would punish a correct detection
+  // whose box ends up a pixel on the other side of the limit than its truth.
+  std::vector<TruthBox> truth, ignored;
+  for (const auto& t : truth_in) {
+    (t.box.height() >= options_.min_height_px ? truth : ignored).push_back(t);
+  }
+  std::vector<detect::Detection> dets = detections;
   std::stable_sort(dets.begin(), dets.end(), [](const auto& a, const auto& b) {
     return a.score > b.score;
   });
@@ -31,6 +37,13 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
         best_iou = v;
         best = static_cast<int>(i);
       }
+    }
+    if (best < 0) {
+      bool dont_care = d.box.height() < options_.min_height_px;
+      for (const auto& t : ignored) {
+        if (!dont_care && core::iou(d.box, t.box) >= options_.iou_threshold) dont_care = true;
+      }
+      if (dont_care) continue;
     }
     const bool tp = best >= 0;
     if (tp) used[best] = true;
@@ -129,10 +142,11 @@ nlohmann::json to_json(const DetectionMetrics& m) {
 
 namespace conesight::eval {
 
-DetectorEvalReport evaluate_detector(detect::Detector& detector,
-                                     const std::vector<io::YoloDataset>& datasets,
-                                     const DetectionMetricsOptions& options,
-                                     const std::function<void(const std::string&)>& log) {
+DetectorEvalReport evaluate_detector(
+    detect::Detector& detector, const std::vector<io::YoloDataset>& datasets,
+    const DetectionMetricsOptions& options, const std::function<void(const std::string&)>& log,
+    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>&
+        draw) {
   DetectorEvalReport r;
   DetectionEvaluator ev(options);
   const auto t0 = std::chrono::steady_clock::now();
@@ -155,6 +169,7 @@ DetectorEvalReport evaluate_detector(detect::Detector& detector,
       std::vector<TruthBox> truth;
       for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
       ev.add_image(*dets, truth);
+      if (draw) draw(*s, *dets);
       ++r.images;
       if (r.images % 50 == 0) {
         const double sec =
@@ -167,6 +182,29 @@ DetectorEvalReport evaluate_detector(detect::Detector& detector,
   r.metrics = ev.compute();
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+cv::Mat draw_detections(const cv::Mat& image, const std::vector<io::YoloBox>& truth,
+                        const std::vector<detect::Detection>& detections,
+                        double score_threshold) {
+  cv::Mat out = image.clone();
+  auto rect = [](const core::Box& b) {
+    return cv::Rect(cv::Point(static_cast<int>(std::lround(b.x_min + 0.5)),
+                              static_cast<int>(std::lround(b.y_min + 0.5))),
+                    cv::Point(static_cast<int>(std::lround(b.x_max - 0.5)),
+                              static_cast<int>(std::lround(b.y_max - 0.5))));
+  };
+  const cv::Scalar colours[core::kNumConeClasses] = {
+      {255, 120, 0}, {0, 230, 255}, {0, 140, 255}, {60, 60, 255}};
+  for (const auto& t : truth) cv::rectangle(out, rect(t.box), cv::Scalar(255, 255, 255), 1);
+  for (const auto& d : detections) {
+    if (d.score < score_threshold) continue;
+    const cv::Rect r = rect(d.box);
+    cv::rectangle(out, r, colours[static_cast<int>(d.cone_class)], 2);
+    cv::putText(out, std::to_string(static_cast<int>(d.score * 100)), r.tl() + cv::Point(0, -2),
+                cv::FONT_HERSHEY_PLAIN, 0.8, colours[static_cast<int>(d.cone_class)], 1);
+  }
+  return out;
 }
 
 Plot pr_curve_plot(const DetectionMetrics& m, const std::string& title) {

@@ -68,3 +68,28 @@ TEST(DetectionMetrics, WrongClassDuplicatesAndSmallBoxes) {
 
 }  // namespace
 }  // namespace conesight::eval
+
+namespace conesight::eval {
+namespace {
+
+TEST(DetectionMetrics, BoxesNearTheMinimumHeightAreNeitherMissedNorFalse) {
+  DetectionMetricsOptions o;
+  o.min_height_px = 8;
+  DetectionEvaluator ev(o);
+  const std::vector<TruthBox> truth = {{ConeClass::kBlue, {10, 10, 15, 18.5}},     // 8.5 px
+                                       {ConeClass::kYellow, {40, 10, 45, 17.5}}};  // 7.5 px
+  const std::vector<detect::Detection> dets = {
+      {ConeClass::kBlue, {10, 10.5, 15, 18.1}, 0.9},    // 7.6 px, but it found a counted cone
+      {ConeClass::kYellow, {40, 9.5, 45, 18.0}, 0.8},   // 8.5 px on an ignored cone: ignored
+      {ConeClass::kYellow, {200, 10, 205, 17}, 0.7},    // 7 px, matches nothing: ignored
+  };
+  ev.add_image(dets, truth);
+  const DetectionMetrics m = ev.compute();
+  EXPECT_EQ(m.truth_count[0] + m.truth_count[1], 1);
+  EXPECT_DOUBLE_EQ(m.map50, 1.0);
+  EXPECT_DOUBLE_EQ(m.precision, 1.0);
+  EXPECT_DOUBLE_EQ(m.recall, 1.0);
+}
+
+}  // namespace
+}  // namespace conesight::eval

@@ -29,7 +29,9 @@ struct TruthBox {
 struct DetectionMetricsOptions {
   double iou_threshold = 0.5;      ///< a detection matches a truth box of its class at this IoU
   double score_threshold = 0.5;    ///< operating point for precision and recall
-  double min_height_px = 0;        ///< boxes lower than this are ignored on both sides
+  /// Truth boxes lower than this are not counted; detections matching them, or lower than
+  /// this themselves, are ignored rather than false positives.
+  double min_height_px = 0;
   std::vector<double> height_bin_edges{0, 10, 20, 30, 50, 80, 120, 1e9};  ///< px
 };
 
@@ -91,10 +93,19 @@ struct DetectorEvalReport {
 /// Runs `detector` over every image of the datasets and scores it. The detector's own score
 /// threshold should be low (e.g. 0.01) so that the PR curve is complete; precision and recall
 /// are taken at options.score_threshold. `log` gets skipped images and progress.
-DetectorEvalReport evaluate_detector(detect::Detector& detector,
-                                     const std::vector<io::YoloDataset>& datasets,
-                                     const DetectionMetricsOptions& options,
-                                     const std::function<void(const std::string&)>& log);
+/// `draw`, when given, is called for each image with its truth and detections (for
+/// pictures).
+DetectorEvalReport evaluate_detector(
+    detect::Detector& detector, const std::vector<io::YoloDataset>& datasets,
+    const DetectionMetricsOptions& options, const std::function<void(const std::string&)>& log,
+    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>&
+        draw = nullptr);
+
+/// The image with its truth boxes (thin, white) and the detections at or above
+/// `score_threshold` (thick, in the class's colour, with the score).
+cv::Mat draw_detections(const cv::Mat& image, const std::vector<io::YoloBox>& truth,
+                        const std::vector<detect::Detection>& detections,
+                        double score_threshold);
 
 /// The all-class precision-recall curve.
 Plot pr_curve_plot(const DetectionMetrics& m, const std::string& title);

@@ -1,0 +1,43 @@
+# Training configuration of the cone detector: `conesight train detector --config FILE`.
+# Every key is optional; these are the defaults (flags on the command line win).
+network:
+  preset: compact          # compact (CPU, 1.28 GFLOP at 800x320) | yolov3 (Darknet-53, GPU) | tiny
+  # Override the preset's shape if you like:
+  # stem_channels: 16
+  # stem_stride: 2
+  # stages: [[24, 1], [48, 2], [96, 2], [192, 1]]   # [channels, residual blocks], stride 2 each
+  # neck_convs: 1
+  # input_width: 800
+  # input_height: 320
+anchors_from_data: true    # k-means (9 anchors) on the training boxes
+optimizer: adam            # adam (paper) | sgd (momentum 0.9, Nesterov: the paper's comparison)
+learning_rate: 0.001       # peak; linear warm-up, then cosine down to 5 %
+weight_decay: 0
+warmup_steps: 100
+epochs: 30
+batch_size: 8
+checkpoint_every: 200      # steps
+log_every: 20              # steps
+seed: 1
+threads: 2
+val_min_height_px: 0
+loss:                      # the paper's five-term loss: gains of each term
+  cls: 1.0                 # conesight's choice (the paper does not give it)
+  bg: 25.41
+  fg: 0.09
+  xy: 1.92
+  wh: 1.33
+  ignore_iou: 0.5          # predicted boxes overlapping a cone this much are not background
+augment:
+  enabled: true
+  scale_min: 0.6
+  scale_max: 1.7
+  aspect: 0.25             # horizontal stretch 1 +- aspect
+  flip_probability: 0.5
+  hue_shift_deg: 4         # small: blue must stay blue, yellow yellow
+  saturation: 0.35
+  value: 0.4
+  blur_probability: 0.2
+  noise_probability: 0.3
+  jpeg_probability: 0.3
+  occlusion_probability: 0.3
