@@ -6,7 +6,7 @@ set(TEST_EXTRA_eval conesight::sim)
 set(TEST_EXTRA_sync conesight::sim)
 set(TEST_EXTRA_detect conesight::train)
 set(TEST_EXTRA_train ${TORCH_LIBRARIES})
-foreach(component core sim io sync mono stereo detect eval train)
+foreach(component core sim io sync mono stereo keypoints detect eval train)
   file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/*_test.cpp)
   if(TEST_SOURCES AND TARGET conesight_${component})
     conesight_add_test(${component}_tests SOURCES ${TEST_SOURCES}

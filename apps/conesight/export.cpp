@@ -13,15 +13,20 @@ void add_export_command(CLI::App& app) {
   ex->require_subcommand(1);
   auto model = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
+  auto yolo = std::make_shared<bool>(false);
   CLI::App* det = ex->add_subcommand(
       "detector",
       "Write a .pt detector as Darknet OUT.cfg + OUT.weights (+ OUT.json, the head layout), "
       "which OpenCV DNN (conesight's second backend) and Darknet run.");
   det->add_option("--model", *model, "conesight .pt detector")->required()->check(CLI::ExistingFile);
   det->add_option("--out", *out, "Output path without extension")->required();
-  det->callback([model, out] {
-    detect::export_darknet(*model, *out);
-    std::cerr << "export detector: wrote " << *out << ".cfg, .weights, .json\n";
+  det->add_flag("--yolo-layers", *yolo,
+                "End each head in a Darknet [yolo] layer and write OUT.names (a Darknet YOLOv3 "
+                "as Darknet itself runs it) instead of the raw heads and OUT.json");
+  det->callback([model, out, yolo] {
+    detect::export_darknet(*model, *out, *yolo);
+    std::cerr << "export detector: wrote " << *out << ".cfg, .weights, "
+              << (*yolo ? ".names" : ".json") << "\n";
   });
 }
 

@@ -39,6 +39,19 @@ class DarknetWriter {
     cfg_ << "\n\n";
     return layer_++;
   }
+  int yolo(const NetworkConfig& cfg, int h) {
+    cfg_ << "[yolo]\nmask=";
+    for (int a = 0; a < cfg.anchors_per_head; ++a) {
+      cfg_ << (a ? "," : "") << h * cfg.anchors_per_head + a;
+    }
+    cfg_ << "\nanchors=";
+    for (std::size_t k = 0; k < cfg.anchors.size(); ++k) {
+      cfg_ << (k ? ", " : "") << cfg.anchors[k].width << "," << cfg.anchors[k].height;
+    }
+    cfg_ << "\nclasses=" << cfg.num_classes << "\nnum=" << cfg.anchors.size()
+         << "\njitter=.3\nignore_thresh=.5\ntruth_thresh=1\nrandom=0\n\n";
+    return layer_++;
+  }
   int upsample() {
     cfg_ << "[upsample]\nstride=2\n\n";
     return layer_++;
@@ -63,7 +76,8 @@ void write_file(const std::filesystem::path& p, const void* data, std::size_t n)
 
 }  // namespace
 
-void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem) {
+void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem,
+                    bool yolo_layers) {
   internal::LoadedModel m = internal::load_model(model);
   const NetworkConfig& cfg = m.config;
   if (std::abs(cfg.leaky_slope - 0.1) > 1e-9) {
@@ -94,6 +108,7 @@ void export_darknet(const std::filesystem::path& model, const std::filesystem::p
     for (auto& n : net->neck[h]) neck_out = w.conv(n);
     w.conv(net->pre_head[h]);
     w.head(net->head[h]);
+    if (yolo_layers) w.yolo(cfg, h);
     if (h > 0) {
       w.route({neck_out});
       w.conv(net->lateral[h]);
@@ -111,9 +126,19 @@ void export_darknet(const std::filesystem::path& model, const std::filesystem::p
   std::memcpy(bytes.data(), version, sizeof(version));
   std::memcpy(bytes.data() + 20, w.weights_.data(), w.weights_.size() * sizeof(float));
   write_file(out_stem.string() + ".weights", bytes.data(), bytes.size());
-  const std::string side =
-      nlohmann::json{{"network", to_json(cfg)}, {"source", model.filename().string()}}.dump(2);
-  write_file(out_stem.string() + ".json", side.data(), side.size());
+  if (yolo_layers) {
+    std::string names;
+    for (int c = 0; c < cfg.num_classes; ++c) {
+      names += std::string(core::cone_class_name(static_cast<core::ConeClass>(c))) + "\n";
+    }
+    write_file(out_stem.string() + ".names", names.data(), names.size());
+    std::error_code ec;
+    std::filesystem::remove(out_stem.string() + ".json", ec);  // the .json would take precedence
+  } else {
+    const std::string side =
+        nlohmann::json{{"network", to_json(cfg)}, {"source", model.filename().string()}}.dump(2);
+    write_file(out_stem.string() + ".json", side.data(), side.size());
+  }
 }
 
 }  // namespace conesight::detect

@@ -292,6 +292,53 @@ TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
   }
 }
 
+TEST(DetectorTraining, DarknetYoloLayersAreDecodedByOpenCv) {
+  // The path of a team's own Darknet YOLOv3: [yolo] layers, a .names file, OpenCV decoding.
+  const fs::path data = write_dataset("yolo_data", 4, 96, 64, 29);
+  DetectorTrainOptions o = quick_options(data, scratch("yolo_run"), 96, 64);
+  o.epochs = 2;
+  const TrainResult r = train_detector(o, quiet);
+  // OpenCV's [yolo] decoding zeroes scores below 0.2 and two epochs leave objectness near its
+  // 0.01 prior: raise every objectness bias so that there is something to compare.
+  detect::internal::LoadedModel m = detect::internal::load_model(r.model);
+  {
+    torch::NoGradGuard ng;
+    for (auto& h : m.net->head) {
+      for (int a = 0; a < m.config.anchors_per_head; ++a) h->bias[a * 9 + 4] += 5.0;
+    }
+  }
+  const fs::path out = scratch("yolo_out");
+  const fs::path raised = out / "raised.pt";
+  detect::internal::save_model(m.net, {}, raised);
+  const fs::path stem = out / "v3";
+  detect::export_darknet(raised, stem, true);
+  ASSERT_TRUE(fs::exists(stem.string() + ".names"));
+  detect::DetectorOptions opt;
+  opt.score_threshold = 0.002;
+  opt.nms_iou_threshold = 1.0;
+  opt.max_detections = 5000;
+  detect::Detector native = detect::Detector::load(raised, opt);
+  detect::Detector dnn = detect::Detector::load(stem.string() + ".cfg", opt);
+  cv::Mat img = cv::imread((data / "images" / "2.png").string());
+  const auto a = native.detect(img), b = dnn.detect(img);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_GT(b->size(), 0u);
+  // Scores differ (logistic vs softmax classes), boxes and the winning class must not.
+  int twins = 0;
+  for (const auto& e : *b) {
+    for (const auto& d : *a) {
+      if (d.cone_class == e.cone_class && std::abs(d.box.x_min - e.box.x_min) < 0.05 &&
+          std::abs(d.box.y_min - e.box.y_min) < 0.05 &&
+          std::abs(d.box.x_max - e.box.x_max) < 0.05 &&
+          std::abs(d.box.y_max - e.box.y_max) < 0.05) {
+        ++twins;
+        break;
+      }
+    }
+  }
+  EXPECT_GE(twins, static_cast<int>(0.95 * b->size())) << b->size() << " opencv detections";
+}
+
 // --- bad input ---------------------------------------------------------------------------
 
 TEST(DetectorTraining, BadSamplesAreSkippedWithTheirFileNamed) {

@@ -90,7 +90,11 @@ std::vector<Detection> decode_heads(const std::vector<HeadView>& heads, const Ne
 
 /// Writes a conesight `.pt` detector as a Darknet network: `<out>.cfg`, `<out>.weights` and
 /// the sidecar `<out>.json`, which OpenCV DNN (and Darknet) run with the same outputs.
+/// With `yolo_layers`, each head ends in a Darknet [yolo] layer instead (what a Darknet
+/// YOLOv3 looks like; OpenCV then decodes, with logistic rather than softmax class scores)
+/// and a `<out>.names` file replaces the `.json`.
 /// Throws std::runtime_error naming the file for a model that cannot be read or written.
-void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem);
+void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem,
+                    bool yolo_layers = false);
 
 }  // namespace conesight::detect

@@ -1,0 +1,61 @@
+#include "conesight/keypoints/heatmap.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+namespace conesight::keypoints {
+
+HeatmapPoint soft_argmax(const float* logits, int rows, int cols, double stride) {
+  const int n = rows * cols;
+  const float m = *std::max_element(logits, logits + n);
+  double sum = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      const double w = std::exp(static_cast<double>(logits[r * cols + c] - m));
+      const double x = (c + 0.5) * stride - 0.5, y = (r + 0.5) * stride - 0.5;
+      sum += w;
+      sx += w * x;
+      sy += w * y;
+      sxx += w * x * x;
+      syy += w * y * y;
+    }
+  }
+  HeatmapPoint p;
+  p.pixel = {sx / sum, sy / sum};
+  const double var = (sxx / sum - p.pixel.x() * p.pixel.x()) + (syy / sum - p.pixel.y() * p.pixel.y());
+  p.spread_px = std::sqrt(std::max(0.0, var));
+  return p;
+}
+
+core::Vec2 CropWindow::to_image(const core::Vec2& p) const {
+  return {origin.x() + (p.x() + 0.5) / scale.x() - 0.5, origin.y() + (p.y() + 0.5) / scale.y() - 0.5};
+}
+
+core::Vec2 CropWindow::to_input(const core::Vec2& q) const {
+  return {(q.x() + 0.5 - origin.x()) * scale.x() - 0.5, (q.y() + 0.5 - origin.y()) * scale.y() - 0.5};
+}
+
+CropWindow crop_window(const core::Box& box, double margin, int w, int h) {
+  CropWindow win;
+  const double bw = box.width() * (1 + 2 * margin), bh = box.height() * (1 + 2 * margin);
+  // Box edges are at pixel-centre coordinates - 0.5; the window's origin is an edge position
+  // in the same frame shifted by +0.5 (so that origin 0 is the image's left edge).
+  win.origin = {box.x_min - box.width() * margin + 0.5, box.y_min - box.height() * margin + 0.5};
+  win.scale = {w / bw, h / bh};
+  return win;
+}
+
+cv::Mat cut_crop(const cv::Mat& image, const CropWindow& win, int w, int h) {
+  // input (u, v) <- image (origin + (u + 0.5) / s - 0.5): an affine map for warpAffine.
+  const double ax = 1.0 / win.scale.x(), ay = 1.0 / win.scale.y();
+  cv::Mat map = (cv::Mat_<double>(2, 3) << ax, 0, win.origin.x() + 0.5 * ax - 0.5, 0, ay,
+                 win.origin.y() + 0.5 * ay - 0.5);
+  cv::Mat out;
+  cv::warpAffine(image, out, map, cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT, cv::Scalar(127, 127, 127));
+  return out;
+}
+
+}  // namespace conesight::keypoints
