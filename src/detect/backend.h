@@ -24,6 +24,11 @@ class Detector::Backend {
 
 namespace internal {
 
+/// The network input of a batch of BGR 8-bit images of one size: padded at the right and
+/// bottom with grey to multiples of `multiple`, RGB, 0..1, NCHW float (one pass through
+/// OpenCV's blob conversion). Throws std::invalid_argument for mixed sizes or types.
+cv::Mat input_blob(const std::vector<cv::Mat>& images, int multiple);
+
 std::unique_ptr<Detector::Backend> make_torch_backend(const std::filesystem::path& model);
 std::unique_ptr<Detector::Backend> make_dnn_backend(const std::filesystem::path& model);
 

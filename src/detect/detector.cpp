@@ -5,6 +5,7 @@
 #include <map>
 #include <stdexcept>
 
+#include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "backend.h"
@@ -96,6 +97,33 @@ std::vector<core::Result<std::vector<Detection>>> Detector::detect(
 core::Result<std::vector<Detection>> Detector::detect(const cv::Mat& image) {
   return std::move(detect(std::vector<cv::Mat>{image})[0]);
 }
+
+namespace internal {
+
+cv::Mat input_blob(const std::vector<cv::Mat>& images, int multiple) {
+  if (images.empty()) throw std::invalid_argument("no images");
+  const int w = images[0].cols, h = images[0].rows;
+  const int pw = (w + multiple - 1) / multiple * multiple;
+  const int ph = (h + multiple - 1) / multiple * multiple;
+  std::vector<cv::Mat> padded;
+  for (const auto& im : images) {
+    if (im.cols != w || im.rows != h || im.type() != CV_8UC3) {
+      throw std::invalid_argument("images of one batch must be BGR 8-bit and of one size");
+    }
+    if (pw == w && ph == h) {
+      padded.push_back(im);
+    } else {
+      cv::Mat p;
+      cv::copyMakeBorder(im, p, 0, ph - h, 0, pw - w, cv::BORDER_CONSTANT,
+                         cv::Scalar(127.5, 127.5, 127.5));
+      padded.push_back(p);
+    }
+  }
+  return cv::dnn::blobFromImages(padded, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false,
+                                 CV_32F);
+}
+
+}  // namespace internal
 
 std::vector<Detection> decode_heads(const std::vector<HeadView>& heads, const NetworkConfig& cfg,
                                     double score_threshold, int image_width, int image_height) {

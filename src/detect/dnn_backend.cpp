@@ -74,17 +74,10 @@ class DnnBackend : public Detector::Backend {
   std::vector<std::vector<Detection>> run(const std::vector<cv::Mat>& images,
                                           double score_threshold) override {
     const int w = images[0].cols, h = images[0].rows;
+    // Raw heads need the network's stride; Darknet [yolo] networks have 32.
     const int m = raw_heads_ ? config_.max_stride() : 32;
     const int pw = (w + m - 1) / m * m, ph = (h + m - 1) / m * m;
-    std::vector<cv::Mat> padded;
-    for (const auto& im : images) {
-      cv::Mat p;
-      cv::copyMakeBorder(im, p, 0, ph - h, 0, pw - w, cv::BORDER_CONSTANT,
-                         cv::Scalar(127.5, 127.5, 127.5));
-      padded.push_back(p);
-    }
-    cv::Mat blob = cv::dnn::blobFromImages(padded, 1.0 / 255.0, cv::Size(), cv::Scalar(), true,
-                                           false, CV_32F);
+    cv::Mat blob = input_blob(images, m);
     net_.setInput(blob);
     std::vector<cv::Mat> outs;
     net_.forward(outs, out_names_);

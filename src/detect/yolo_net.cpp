@@ -1,5 +1,7 @@
 #include "yolo_net.h"
 
+#include "backend.h"
+
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -253,28 +255,9 @@ LoadedModel load_model(const std::filesystem::path& path) {
 }
 
 torch::Tensor images_to_tensor(const std::vector<cv::Mat>& images, int multiple) {
-  if (images.empty()) throw std::invalid_argument("no images");
-  const int w = images[0].cols, h = images[0].rows;
-  const int pw = (w + multiple - 1) / multiple * multiple;
-  const int ph = (h + multiple - 1) / multiple * multiple;
-  std::vector<cv::Mat> padded;
-  for (const auto& im : images) {
-    if (im.cols != w || im.rows != h || im.type() != CV_8UC3) {
-      throw std::invalid_argument("images of one batch must be BGR 8-bit and of one size");
-    }
-    if (pw == w && ph == h) {
-      padded.push_back(im);
-    } else {
-      cv::Mat p;
-      cv::copyMakeBorder(im, p, 0, ph - h, 0, pw - w, cv::BORDER_CONSTANT,
-                         cv::Scalar(127.5, 127.5, 127.5));
-      padded.push_back(p);
-    }
-  }
-  // One pass: BGR -> RGB, HWC -> CHW, 0..1 (OpenCV's optimised blob conversion).
-  cv::Mat blob = cv::dnn::blobFromImages(padded, 1.0 / 255.0, cv::Size(), cv::Scalar(), true,
-                                         false, CV_32F);
-  return torch::from_blob(blob.ptr<float>(), {static_cast<long>(images.size()), 3, ph, pw},
+  cv::Mat blob = input_blob(images, multiple);
+  return torch::from_blob(blob.ptr<float>(),
+                          {blob.size[0], blob.size[1], blob.size[2], blob.size[3]},
                           torch::kFloat32)
       .clone();
 }
