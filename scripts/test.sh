@@ -18,5 +18,4 @@ cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCONESIGHT_ENABLE_SANITIZERS=ON -DCONESIGHT_ENABLE_BENCHMARKS=OFF
 cmake --build build-asan -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-  LSAN_OPTIONS="suppressions=$root/tests/sanitizers/lsan.supp" \
   ctest --test-dir build-asan --output-on-failure -j "$jobs"
