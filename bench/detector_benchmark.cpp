@@ -4,11 +4,11 @@
 // distance to the machine's peak is visible.
 //   build/bench/detector_benchmark [--benchmark_repetitions=5]
 #include <benchmark/benchmark.h>
+#include <torch/torch.h>
 
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <torch/torch.h>
 
 #include "conesight/detect/detector.h"
 #include "conesight/train/detector_training.h"
@@ -20,8 +20,8 @@ using conesight::detect::Detector;
 
 fs::path model_for(const std::string& preset) {
   const char* src = std::getenv("CONESIGHT_SOURCE_DIR");
-  const fs::path shipped = fs::path(src ? src : CONESIGHT_SOURCE_DIR) / "models/detector" /
-                           (preset + ".pt");
+  const fs::path shipped =
+      fs::path(src ? src : CONESIGHT_SOURCE_DIR) / "models/detector" / (preset + ".pt");
   if (preset == "compact" && fs::exists(shipped)) return shipped;
   const fs::path tmp = fs::temp_directory_path() / ("conesight_bench_" + preset + ".pt");
   conesight::train::write_untrained_model(conesight::detect::network_preset(preset), 1, tmp);
@@ -53,12 +53,19 @@ void BM_Detector(benchmark::State& state, const std::string& preset, const std::
 }
 
 BENCHMARK_CAPTURE(BM_Detector, compact_libtorch, std::string("compact"), std::string("libtorch"))
-    ->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn, std::string("compact"),
                   std::string("opencv-dnn"))
-    ->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, tiny_libtorch, std::string("tiny"), std::string("libtorch"))
-    ->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -1,7 +1,5 @@
 // `conesight eval depth`: accuracy of the 3D stage on a labelled recording.
 
-#include "conesight/eval/depth_eval.h"
-
 #include <chrono>
 #include <fstream>
 #include <iomanip>
@@ -9,6 +7,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "conesight/eval/depth_eval.h"
 #include "conesight/io/recording.h"
 
 namespace conesight::cli {

@@ -4,7 +4,6 @@
 #include <iomanip>
 #include <iostream>
 #include <memory>
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "commands.h"
@@ -37,7 +36,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   int drawn = 0;
   if (!f.draw.empty()) std::filesystem::create_directories(f.draw);
   const auto r = eval::evaluate_detector(
-      det, sets, mo, [](const std::string& line) { std::cerr << "eval detector: " << line << "\n"; },
+      det, sets, mo,
+      [](const std::string& line) { std::cerr << "eval detector: " << line << "\n"; },
       [&](const io::YoloSample& s, const std::vector<detect::Detection>& dets) {
         if (f.draw.empty() || drawn >= f.draw_count) return;
         const std::string name = std::to_string(drawn++) + "_" +

@@ -18,7 +18,9 @@ void add_export_command(CLI::App& app) {
       "detector",
       "Write a .pt detector as Darknet OUT.cfg + OUT.weights (+ OUT.json, the head layout), "
       "which OpenCV DNN (conesight's second backend) and Darknet run.");
-  det->add_option("--model", *model, "conesight .pt detector")->required()->check(CLI::ExistingFile);
+  det->add_option("--model", *model, "conesight .pt detector")
+      ->required()
+      ->check(CLI::ExistingFile);
   det->add_option("--out", *out, "Output path without extension")->required();
   det->add_flag("--yolo-layers", *yolo,
                 "End each head in a Darknet [yolo] layer and write OUT.names (a Darknet YOLOv3 "

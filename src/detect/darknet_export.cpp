@@ -81,7 +81,8 @@ void export_darknet(const std::filesystem::path& model, const std::filesystem::p
   internal::LoadedModel m = internal::load_model(model);
   const NetworkConfig& cfg = m.config;
   if (std::abs(cfg.leaky_slope - 0.1) > 1e-9) {
-    throw std::runtime_error(model.string() + ": Darknet's leaky ReLU has slope 0.1, this network " +
+    throw std::runtime_error(model.string() +
+                             ": Darknet's leaky ReLU has slope 0.1, this network " +
                              std::to_string(cfg.leaky_slope));
   }
   DarknetWriter w;

@@ -3,10 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <stdexcept>
-
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
+#include <stdexcept>
 
 #include "backend.h"
 
@@ -55,8 +54,7 @@ void Detector::set_options(const DetectorOptions& options) {
 
 std::vector<core::Result<std::vector<Detection>>> Detector::detect(
     const std::vector<cv::Mat>& images) {
-  std::vector<core::Result<std::vector<Detection>>> out(
-      images.size(), core::fail("not processed"));
+  std::vector<core::Result<std::vector<Detection>>> out(images.size(), core::fail("not processed"));
   // Group by size so that each group runs as one batch.
   std::map<std::pair<int, int>, std::vector<std::size_t>> groups;
   std::vector<cv::Mat> bgr(images.size());

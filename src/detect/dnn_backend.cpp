@@ -5,9 +5,8 @@
 // with a <model>.names file mapping its classes.
 #include <fstream>
 #include <map>
-#include <stdexcept>
-
 #include <opencv2/dnn.hpp>
+#include <stdexcept>
 
 #include "backend.h"
 
@@ -57,7 +56,8 @@ class DnnBackend : public Detector::Backend {
         if (!line.empty() && line.back() == '\r') line.pop_back();
         if (line.empty()) continue;
         auto c = core::parse_cone_class(line);
-        if (!c) fail(names, "line " + std::to_string(n + 1) + ": '" + line + "' is not a cone class");
+        if (!c)
+          fail(names, "line " + std::to_string(n + 1) + ": '" + line + "' is not a cone class");
         class_map_.push_back(*c);
         ++n;
       }

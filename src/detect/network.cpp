@@ -42,9 +42,7 @@ int NetworkConfig::head_stride(int h) const {
   return stem_stride << (stage + 1);
 }
 
-int NetworkConfig::max_stride() const {
-  return stem_stride << static_cast<int>(stages.size());
-}
+int NetworkConfig::max_stride() const { return stem_stride << static_cast<int>(stages.size()); }
 
 double NetworkConfig::gflops(int width, int height) const {
   double flops = 0;

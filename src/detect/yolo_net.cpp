@@ -1,13 +1,12 @@
 #include "yolo_net.h"
 
-#include "backend.h"
-
 #include <map>
+#include <opencv2/dnn.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>
 
-#include <opencv2/dnn.hpp>
-#include <opencv2/imgproc.hpp>
+#include "backend.h"
 
 namespace conesight::detect::internal {
 
@@ -18,13 +17,13 @@ ConvBnImpl::ConvBnImpl(int cin, int cout, int k, int s, double leaky)
   conv = register_module(
       "conv", nn::Conv2d(nn::Conv2dOptions(cin, cout, k).stride(s).padding(k / 2).bias(false)));
   // Darknet's batch norm epsilon, so that a Darknet export computes the same numbers.
-  bn = register_module("bn", nn::BatchNorm2d(nn::BatchNorm2dOptions(cout).eps(1e-5).momentum(0.03)));
+  bn =
+      register_module("bn", nn::BatchNorm2d(nn::BatchNorm2dOptions(cout).eps(1e-5).momentum(0.03)));
 }
 
 torch::Tensor ConvBnImpl::forward(const torch::Tensor& x) {
   if (fused_weight.defined()) {
-    return torch::leaky_relu(
-        torch::conv2d(x, fused_weight, fused_bias, stride, kernel / 2), slope);
+    return torch::leaky_relu(torch::conv2d(x, fused_weight, fused_bias, stride, kernel / 2), slope);
   }
   return torch::leaky_relu(bn(conv(x)), slope);
 }
@@ -32,8 +31,8 @@ torch::Tensor ConvBnImpl::forward(const torch::Tensor& x) {
 void ConvBnImpl::fuse() {
   torch::NoGradGuard no_grad;
   const torch::Tensor scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
-  fused_weight = (conv->weight * scale.view({-1, 1, 1, 1}))
-                     .contiguous(torch::MemoryFormat::ChannelsLast);
+  fused_weight =
+      (conv->weight * scale.view({-1, 1, 1, 1})).contiguous(torch::MemoryFormat::ChannelsLast);
   fused_bias = (bn->bias - bn->running_mean * scale).contiguous();
 }
 
@@ -54,8 +53,7 @@ YoloNetImpl::YoloNetImpl(const NetworkConfig& cfg) : config(cfg) {
   const int n_stages = static_cast<int>(cfg.stages.size());
   for (int i = 0; i < n_stages; ++i) {
     const int co = cfg.stages[i].channels;
-    downsample.push_back(
-        register_module("down" + std::to_string(i), ConvBn(c, co, 3, 2, a)));
+    downsample.push_back(register_module("down" + std::to_string(i), ConvBn(c, co, 3, 2, a)));
     blocks.emplace_back();
     for (int b = 0; b < cfg.stages[i].blocks; ++b) {
       blocks.back().push_back(register_module(
@@ -257,8 +255,7 @@ LoadedModel load_model(const std::filesystem::path& path) {
 torch::Tensor images_to_tensor(const std::vector<cv::Mat>& images, int multiple) {
   cv::Mat blob = input_blob(images, multiple);
   return torch::from_blob(blob.ptr<float>(),
-                          {blob.size[0], blob.size[1], blob.size[2], blob.size[3]},
-                          torch::kFloat32)
+                          {blob.size[0], blob.size[1], blob.size[2], blob.size[3]}, torch::kFloat32)
       .clone();
 }
 

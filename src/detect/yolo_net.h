@@ -2,12 +2,12 @@
 // The libtorch network of a NetworkConfig. Internal: only the few .cpp files that need
 // libtorch include this (one torch TU costs ~24 s to compile), never a public header.
 
+#include <torch/torch.h>
+
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
-#include <torch/torch.h>
 
 #include "conesight/detect/network.h"
 
@@ -46,12 +46,12 @@ struct YoloNetImpl : torch::nn::Module {
 
   NetworkConfig config;
   ConvBn stem{nullptr};
-  std::vector<ConvBn> downsample;                 // per stage
-  std::vector<std::vector<Residual>> blocks;      // per stage
-  std::vector<std::vector<ConvBn>> neck;          // per head
-  std::vector<ConvBn> pre_head;                   // per head, 3x3
-  std::vector<torch::nn::Conv2d> head;            // per head, 1x1 with bias
-  std::vector<ConvBn> lateral;                    // per head > 0: 1x1 to c/4 before upsampling
+  std::vector<ConvBn> downsample;             // per stage
+  std::vector<std::vector<Residual>> blocks;  // per stage
+  std::vector<std::vector<ConvBn>> neck;      // per head
+  std::vector<ConvBn> pre_head;               // per head, 3x3
+  std::vector<torch::nn::Conv2d> head;        // per head, 1x1 with bias
+  std::vector<ConvBn> lateral;                // per head > 0: 1x1 to c/4 before upsampling
 };
 TORCH_MODULE(YoloNet);
 

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 namespace conesight::eval {
@@ -22,9 +21,8 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
     (t.box.height() >= options_.min_height_px ? truth : ignored).push_back(t);
   }
   std::vector<detect::Detection> dets = detections;
-  std::stable_sort(dets.begin(), dets.end(), [](const auto& a, const auto& b) {
-    return a.score > b.score;
-  });
+  std::stable_sort(dets.begin(), dets.end(),
+                   [](const auto& a, const auto& b) { return a.score > b.score; });
   for (const auto& t : truth) ++truth_count_[static_cast<int>(t.cone_class)];
   std::vector<bool> used(truth.size(), false);
   for (const auto& d : dets) {
@@ -99,9 +97,9 @@ DetectionMetrics DetectionEvaluator::compute() const {
   m.map50 = classes ? sum / classes : 0.0;
   int total_truth = 0;
   for (int n : truth_count_) total_truth += n;
-  m.precision = detections_at_threshold_ ? double(true_positives_at_threshold_) /
-                                               detections_at_threshold_
-                                         : 0.0;
+  m.precision = detections_at_threshold_
+                    ? double(true_positives_at_threshold_) / detections_at_threshold_
+                    : 0.0;
   m.recall = total_truth ? double(true_positives_at_threshold_) / total_truth : 0.0;
   int cum = 0;
   for (std::size_t i = 0; i < sorted.size(); ++i) {
@@ -130,7 +128,8 @@ nlohmann::json to_json(const DetectionMetrics& m) {
     per_class[std::string(core::cone_class_name(static_cast<core::ConeClass>(c)))] = m.ap[c];
   nlohmann::json bins = nlohmann::json::array();
   for (const auto& b : m.median_iou_by_height)
-    bins.push_back({{"lo_px", b.lo_px}, {"hi_px", b.hi_px}, {"n", b.n}, {"median_iou", b.median_iou}});
+    bins.push_back(
+        {{"lo_px", b.lo_px}, {"hi_px", b.hi_px}, {"n", b.n}, {"median_iou", b.median_iou}});
   return {{"map50", m.map50},
           {"precision", m.precision},
           {"recall", m.recall},
@@ -145,8 +144,7 @@ namespace conesight::eval {
 DetectorEvalReport evaluate_detector(
     detect::Detector& detector, const std::vector<io::YoloDataset>& datasets,
     const DetectionMetricsOptions& options, const std::function<void(const std::string&)>& log,
-    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>&
-        draw) {
+    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>& draw) {
   DetectorEvalReport r;
   DetectionEvaluator ev(options);
   const auto t0 = std::chrono::steady_clock::now();
@@ -185,8 +183,7 @@ DetectorEvalReport evaluate_detector(
 }
 
 cv::Mat draw_detections(const cv::Mat& image, const std::vector<io::YoloBox>& truth,
-                        const std::vector<detect::Detection>& detections,
-                        double score_threshold) {
+                        const std::vector<detect::Detection>& detections, double score_threshold) {
   cv::Mat out = image.clone();
   auto rect = [](const core::Box& b) {
     return cv::Rect(cv::Point(static_cast<int>(std::lround(b.x_min + 0.5)),

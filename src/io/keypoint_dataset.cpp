@@ -1,13 +1,12 @@
 #include "conesight/io/keypoint_dataset.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <fstream>
-#include <numeric>
-#include <sstream>
-
-#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 namespace conesight::io {
 
@@ -51,8 +50,8 @@ KeypointDataset read_csv(const fs::path& csv) {
   if (!in) fail(csv, "cannot read");
   KeypointDataset d;
   d.format = "rektnet-csv";
-  d.image_dir = fs::exists(csv.parent_path() / "images") ? csv.parent_path() / "images"
-                                                         : csv.parent_path();
+  d.image_dir =
+      fs::exists(csv.parent_path() / "images") ? csv.parent_path() / "images" : csv.parent_path();
   std::string line;
   int row = 0;
   while (std::getline(in, line)) {
@@ -109,7 +108,8 @@ KeypointDataset read_label_studio(const fs::path& json) {
         w = p.at("original_width").get<double>();
         h = p.at("original_height").get<double>();
         // Percent of the image, from its edge -> pixel centres at integers.
-        pts[k] = {p.at("x").get<double>() / 100.0 * w - 0.5, p.at("y").get<double>() / 100.0 * h - 0.5};
+        pts[k] = {p.at("x").get<double>() / 100.0 * w - 0.5,
+                  p.at("y").get<double>() / 100.0 * h - 0.5};
       } catch (const nlohmann::json::exception&) {
         fail(json, where + " (" + img + "): point " + std::to_string(k + 1) +
                        " needs x, y, original_width, original_height");
@@ -149,8 +149,7 @@ core::Result<KeypointSample> load_keypoint_sample(const KeypointDataset& d, std:
   return s;
 }
 
-Points canonical_keypoint_order(const Points& in, double width, double height,
-                                bool* axis_ordered) {
+Points canonical_keypoint_order(const Points& in, double width, double height, bool* axis_ordered) {
   Points out;
   if (width <= height) {
     if (axis_ordered) *axis_ordered = false;

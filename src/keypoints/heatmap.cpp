@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 namespace conesight::keypoints {
@@ -24,17 +23,20 @@ HeatmapPoint soft_argmax(const float* logits, int rows, int cols, double stride)
   }
   HeatmapPoint p;
   p.pixel = {sx / sum, sy / sum};
-  const double var = (sxx / sum - p.pixel.x() * p.pixel.x()) + (syy / sum - p.pixel.y() * p.pixel.y());
+  const double var =
+      (sxx / sum - p.pixel.x() * p.pixel.x()) + (syy / sum - p.pixel.y() * p.pixel.y());
   p.spread_px = std::sqrt(std::max(0.0, var));
   return p;
 }
 
 core::Vec2 CropWindow::to_image(const core::Vec2& p) const {
-  return {origin.x() + (p.x() + 0.5) / scale.x() - 0.5, origin.y() + (p.y() + 0.5) / scale.y() - 0.5};
+  return {origin.x() + (p.x() + 0.5) / scale.x() - 0.5,
+          origin.y() + (p.y() + 0.5) / scale.y() - 0.5};
 }
 
 core::Vec2 CropWindow::to_input(const core::Vec2& q) const {
-  return {(q.x() + 0.5 - origin.x()) * scale.x() - 0.5, (q.y() + 0.5 - origin.y()) * scale.y() - 0.5};
+  return {(q.x() + 0.5 - origin.x()) * scale.x() - 0.5,
+          (q.y() + 0.5 - origin.y()) * scale.y() - 0.5};
 }
 
 CropWindow crop_window(const core::Box& box, double margin, int w, int h) {

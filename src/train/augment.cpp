@@ -2,14 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace conesight::train {
 
 std::string AugmentOptions::validate() const {
-  if (!(scale_min > 0 && scale_max >= scale_min)) return "scale_min, scale_max: need 0 < min <= max";
+  if (!(scale_min > 0 && scale_max >= scale_min))
+    return "scale_min, scale_max: need 0 < min <= max";
   if (!(aspect >= 0 && aspect < 1)) return "aspect: must be in [0, 1)";
   auto prob = [](double p) { return p >= 0 && p <= 1; };
   if (!prob(flip_probability) || !prob(blur_probability) || !prob(noise_probability) ||
@@ -76,9 +76,16 @@ void occlude(cv::Mat& img, const std::vector<io::YoloBox>& boxes, core::Rng& rng
     if (x1 - x0 < 2 || y1 - y0 < 2) continue;
     const int w = x1 - x0 + 1, h = y1 - y0 + 1;
     switch (rng.uniform_int(0, 2)) {  // from the left, the right or the bottom
-      case 0: r = {x0, y0, std::max(1, static_cast<int>(w * f)), h}; break;
-      case 1: r = {x1 + 1 - std::max(1, static_cast<int>(w * f)), y0, std::max(1, static_cast<int>(w * f)), h}; break;
-      default: r = {x0, y1 + 1 - std::max(1, static_cast<int>(h * f)), w, std::max(1, static_cast<int>(h * f))};
+      case 0:
+        r = {x0, y0, std::max(1, static_cast<int>(w * f)), h};
+        break;
+      case 1:
+        r = {x1 + 1 - std::max(1, static_cast<int>(w * f)), y0,
+             std::max(1, static_cast<int>(w * f)), h};
+        break;
+      default:
+        r = {x0, y1 + 1 - std::max(1, static_cast<int>(h * f)), w,
+             std::max(1, static_cast<int>(h * f))};
     }
     r &= cv::Rect(0, 0, img.cols, img.rows);
     if (r.area() == 0) continue;
@@ -88,8 +95,8 @@ void occlude(cv::Mat& img, const std::vector<io::YoloBox>& boxes, core::Rng& rng
 
 }  // namespace
 
-AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes,
-                        int out_w, int out_h, const AugmentOptions& o, core::Rng& rng) {
+AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes, int out_w,
+                        int out_h, const AugmentOptions& o, core::Rng& rng) {
   double sx = 1, sy = 1;
   bool flip = false;
   if (o.enabled) {
@@ -114,9 +121,9 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
     ty = sh <= out_h ? rng.uniform_int(0, out_h - sh) : -rng.uniform_int(0, sh - out_h);
   }
   AugmentedSample out;
-  const cv::Scalar fill = o.enabled ? cv::Scalar(rng.uniform(60, 180), rng.uniform(60, 180),
-                                                 rng.uniform(60, 180))
-                                    : cv::Scalar(127, 127, 127);
+  const cv::Scalar fill =
+      o.enabled ? cv::Scalar(rng.uniform(60, 180), rng.uniform(60, 180), rng.uniform(60, 180))
+                : cv::Scalar(127, 127, 127);
   out.image = cv::Mat(out_h, out_w, CV_8UC3, fill);
   const cv::Rect dst = cv::Rect(tx, ty, sw, sh) & cv::Rect(0, 0, out_w, out_h);
   if (dst.area() > 0) {

@@ -74,17 +74,21 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
         if (truth[b].empty()) continue;
         std::vector<float> tb;
         for (const auto& box : truth[b]) {
-          tb.insert(tb.end(), {static_cast<float>(box.box.x_min), static_cast<float>(box.box.y_min),
-                               static_cast<float>(box.box.x_max), static_cast<float>(box.box.y_max)});
+          tb.insert(tb.end(),
+                    {static_cast<float>(box.box.x_min), static_cast<float>(box.box.y_min),
+                     static_cast<float>(box.box.x_max), static_cast<float>(box.box.y_max)});
         }
         const torch::Tensor t = torch::tensor(tb).view({1, -1, 4});
         const torch::Tensor px0 = x0[b].view({-1, 1}), px1 = x1[b].view({-1, 1});
         const torch::Tensor py0 = y0[b].view({-1, 1}), py1 = y1[b].view({-1, 1});
-        const torch::Tensor iw = (torch::min(px1, t.select(2, 2)) - torch::max(px0, t.select(2, 0))).clamp_min(0);
-        const torch::Tensor ih = (torch::min(py1, t.select(2, 3)) - torch::max(py0, t.select(2, 1))).clamp_min(0);
+        const torch::Tensor iw =
+            (torch::min(px1, t.select(2, 2)) - torch::max(px0, t.select(2, 0))).clamp_min(0);
+        const torch::Tensor ih =
+            (torch::min(py1, t.select(2, 3)) - torch::max(py0, t.select(2, 1))).clamp_min(0);
         const torch::Tensor inter = iw * ih;
         const torch::Tensor area_p = (px1 - px0) * (py1 - py0);
-        const torch::Tensor area_t = (t.select(2, 2) - t.select(2, 0)) * (t.select(2, 3) - t.select(2, 1));
+        const torch::Tensor area_t =
+            (t.select(2, 2) - t.select(2, 0)) * (t.select(2, 3) - t.select(2, 1));
         const torch::Tensor iou = inter / (area_p + area_t - inter + 1e-9);
         const torch::Tensor best = std::get<0>(iou.max(1));
         bg[b].masked_fill_(best >= g.ignore_iou, false);

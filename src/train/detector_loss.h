@@ -7,9 +7,9 @@
 // background over all other anchors except those whose predicted box already overlaps a cone
 // by ignore_iou (YOLOv3's ignore rule). The paper's gains were tuned for these means.
 
-#include <vector>
-
 #include <torch/torch.h>
+
+#include <vector>
 
 #include "conesight/detect/network.h"
 #include "conesight/io/yolo_dataset.h"

@@ -101,11 +101,11 @@ double learning_rate_at(const DetectorTrainOptions& o, int step, int total) {
 std::unique_ptr<torch::optim::Optimizer> make_optimizer(const DetectorTrainOptions& o,
                                                         YoloNet& net) {
   if (o.optimizer == "sgd") {
-    return std::make_unique<torch::optim::SGD>(
-        net->parameters(), torch::optim::SGDOptions(o.learning_rate)
-                               .momentum(0.9)
-                               .nesterov(true)
-                               .weight_decay(o.weight_decay));
+    return std::make_unique<torch::optim::SGD>(net->parameters(),
+                                               torch::optim::SGDOptions(o.learning_rate)
+                                                   .momentum(0.9)
+                                                   .nesterov(true)
+                                                   .weight_decay(o.weight_decay));
   }
   return std::make_unique<torch::optim::Adam>(
       net->parameters(), torch::optim::AdamOptions(o.learning_rate).weight_decay(o.weight_decay));
@@ -116,11 +116,12 @@ void set_lr(torch::optim::Optimizer& opt, double lr) {
 }
 
 nlohmann::json record_json(const EpochRecord& r) {
-  return {{"epoch", r.epoch},     {"step", r.step},         {"seconds", r.seconds},
-          {"lr", r.learning_rate}, {"loss", r.loss},         {"loss_xy", r.loss_xy},
-          {"loss_wh", r.loss_wh}, {"loss_cls", r.loss_cls}, {"loss_fg", r.loss_fg},
-          {"loss_bg", r.loss_bg}, {"val_map50", r.val_map50}, {"val_precision", r.val_precision},
-          {"val_recall", r.val_recall}};
+  return {
+      {"epoch", r.epoch},          {"step", r.step},           {"seconds", r.seconds},
+      {"lr", r.learning_rate},     {"loss", r.loss},           {"loss_xy", r.loss_xy},
+      {"loss_wh", r.loss_wh},      {"loss_cls", r.loss_cls},   {"loss_fg", r.loss_fg},
+      {"loss_bg", r.loss_bg},      {"val_map50", r.val_map50}, {"val_precision", r.val_precision},
+      {"val_recall", r.val_recall}};
 }
 
 EpochRecord record_from_json(const nlohmann::json& j) {
@@ -175,13 +176,12 @@ void save_checkpoint(const fs::path& out, YoloNet& net, torch::optim::Optimizer&
   oa.save_to((tmp / "optimizer.pt").string());
   nlohmann::json recs = nlohmann::json::array();
   for (const auto& r : c.records) recs.push_back(record_json(r));
-  std::ofstream(tmp / "state.json")
-      << nlohmann::json{{"epoch", c.epoch},
-                        {"step_in_epoch", c.step_in_epoch},
-                        {"global_step", c.global_step},
-                        {"seconds", c.seconds},
-                        {"records", recs}}
-             .dump(2);
+  std::ofstream(tmp / "state.json") << nlohmann::json{
+      {"epoch", c.epoch},
+      {"step_in_epoch", c.step_in_epoch},
+      {"global_step", c.global_step},
+      {"seconds", c.seconds},
+      {"records", recs}}.dump(2);
   const fs::path old = out / "checkpoint.old";
   fs::remove_all(old);
   std::error_code ec;
@@ -206,9 +206,8 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
       log("validation: skipping " + s.error().message);
       continue;
     }
-    const torch::Tensor x =
-        detect::internal::images_to_tensor({s->image}, net->config.max_stride())
-            .contiguous(torch::MemoryFormat::ChannelsLast);
+    const torch::Tensor x = detect::internal::images_to_tensor({s->image}, net->config.max_stride())
+                                .contiguous(torch::MemoryFormat::ChannelsLast);
     std::vector<torch::Tensor> heads = net->forward(x);
     std::vector<detect::HeadView> views;
     for (auto& h : heads) {
@@ -217,8 +216,8 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
                        static_cast<int>(h.size(1)), static_cast<int>(h.size(2))});
     }
     auto dets = detect::non_max_suppression(
-        detect::decode_heads(views, net->config, 0.01, s->width, s->height),
-        dopt.nms_iou_threshold, dopt.class_agnostic_nms, dopt.max_detections);
+        detect::decode_heads(views, net->config, 0.01, s->width, s->height), dopt.nms_iou_threshold,
+        dopt.class_agnostic_nms, dopt.max_detections);
     std::vector<eval::TruthBox> truth;
     for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
     ev.add_image(dets, truth);
@@ -377,8 +376,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                               L.cls.item<double>(),   L.fg.item<double>(), L.bg.item<double>()};
       if (!std::isfinite(vals[0])) {
         throw std::runtime_error("train detector: the loss diverged (not finite) at step " +
-                                 std::to_string(state.global_step) +
-                                 "; lower --learning-rate");
+                                 std::to_string(state.global_step) + "; lower --learning-rate");
       }
       for (int t = 0; t < 6; ++t) sums[t] += vals[t];
       ++counted;
@@ -391,9 +389,9 @@ TrainResult train_detector(const DetectorTrainOptions& o,
         const double sps = steps_this_run / std::max(dt, 1e-9);
         log("epoch " + std::to_string(epoch + 1) + "/" + std::to_string(o.epochs) + " step " +
             std::to_string(state.global_step) + "/" + std::to_string(total) + " loss " +
-            fmt(vals[0]) + " (xy " + fmt(vals[1]) + " wh " + fmt(vals[2]) + " cls " +
-            fmt(vals[3]) + " fg " + fmt(vals[4]) + " bg " + fmt(vals[5], 5) + ") lr " +
-            fmt(lr, 6) + ", " + fmt(sps * o.batch_size, 1) + " img/s, ETA " +
+            fmt(vals[0]) + " (xy " + fmt(vals[1]) + " wh " + fmt(vals[2]) + " cls " + fmt(vals[3]) +
+            " fg " + fmt(vals[4]) + " bg " + fmt(vals[5], 5) + ") lr " + fmt(lr, 6) + ", " +
+            fmt(sps * o.batch_size, 1) + " img/s, ETA " +
             duration((total - state.global_step) / std::max(sps, 1e-9)));
       }
       if (o.stop_after_steps > 0 && state.global_step >= o.stop_after_steps &&
@@ -502,9 +500,12 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       for (const auto& nk : v) {
         const std::string k = nk.first.as<std::string>(), full = "network." + k;
         if (k == "preset") continue;
-        if (k == "stem_channels") o.network.stem_channels = scalar<int>(nk.second, f, full);
-        else if (k == "stem_stride") o.network.stem_stride = scalar<int>(nk.second, f, full);
-        else if (k == "neck_convs") o.network.neck_convs = scalar<int>(nk.second, f, full);
+        if (k == "stem_channels")
+          o.network.stem_channels = scalar<int>(nk.second, f, full);
+        else if (k == "stem_stride")
+          o.network.stem_stride = scalar<int>(nk.second, f, full);
+        else if (k == "neck_convs")
+          o.network.neck_convs = scalar<int>(nk.second, f, full);
         else if (k == "stages") {
           o.network.stages.clear();
           for (const auto& s : nk.second) {
@@ -513,9 +514,12 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
             }
             o.network.stages.push_back({scalar<int>(s[0], f, full), scalar<int>(s[1], f, full)});
           }
-        } else if (k == "input_width") o.network.input_width = scalar<int>(nk.second, f, full);
-        else if (k == "input_height") o.network.input_height = scalar<int>(nk.second, f, full);
-        else throw core::ConfigError(f, full, "unknown key");
+        } else if (k == "input_width")
+          o.network.input_width = scalar<int>(nk.second, f, full);
+        else if (k == "input_height")
+          o.network.input_height = scalar<int>(nk.second, f, full);
+        else
+          throw core::ConfigError(f, full, "unknown key");
       }
       if (std::string why = o.network.validate(); !why.empty()) {
         throw core::ConfigError(f, "network", why);
@@ -525,31 +529,51 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
         const std::string k = lk.first.as<std::string>(), full = "loss." + k;
         const double x = scalar<double>(lk.second, f, full);
         if (!(x >= 0)) throw core::ConfigError(f, full, "must be >= 0");
-        if (k == "cls") o.gains.cls = x;
-        else if (k == "bg") o.gains.bg = x;
-        else if (k == "fg") o.gains.fg = x;
-        else if (k == "xy") o.gains.xy = x;
-        else if (k == "wh") o.gains.wh = x;
-        else if (k == "ignore_iou") o.gains.ignore_iou = x;
-        else throw core::ConfigError(f, full, "unknown key");
+        if (k == "cls")
+          o.gains.cls = x;
+        else if (k == "bg")
+          o.gains.bg = x;
+        else if (k == "fg")
+          o.gains.fg = x;
+        else if (k == "xy")
+          o.gains.xy = x;
+        else if (k == "wh")
+          o.gains.wh = x;
+        else if (k == "ignore_iou")
+          o.gains.ignore_iou = x;
+        else
+          throw core::ConfigError(f, full, "unknown key");
       }
     } else if (key == "augment") {
       for (const auto& ak : v) {
         const std::string k = ak.first.as<std::string>(), full = "augment." + k;
         auto& a = o.augment;
-        if (k == "enabled") a.enabled = scalar<bool>(ak.second, f, full);
-        else if (k == "scale_min") a.scale_min = scalar<double>(ak.second, f, full);
-        else if (k == "scale_max") a.scale_max = scalar<double>(ak.second, f, full);
-        else if (k == "aspect") a.aspect = scalar<double>(ak.second, f, full);
-        else if (k == "flip_probability") a.flip_probability = scalar<double>(ak.second, f, full);
-        else if (k == "hue_shift_deg") a.hue_shift_deg = scalar<double>(ak.second, f, full);
-        else if (k == "saturation") a.saturation = scalar<double>(ak.second, f, full);
-        else if (k == "value") a.value = scalar<double>(ak.second, f, full);
-        else if (k == "blur_probability") a.blur_probability = scalar<double>(ak.second, f, full);
-        else if (k == "noise_probability") a.noise_probability = scalar<double>(ak.second, f, full);
-        else if (k == "jpeg_probability") a.jpeg_probability = scalar<double>(ak.second, f, full);
-        else if (k == "occlusion_probability") a.occlusion_probability = scalar<double>(ak.second, f, full);
-        else throw core::ConfigError(f, full, "unknown key");
+        if (k == "enabled")
+          a.enabled = scalar<bool>(ak.second, f, full);
+        else if (k == "scale_min")
+          a.scale_min = scalar<double>(ak.second, f, full);
+        else if (k == "scale_max")
+          a.scale_max = scalar<double>(ak.second, f, full);
+        else if (k == "aspect")
+          a.aspect = scalar<double>(ak.second, f, full);
+        else if (k == "flip_probability")
+          a.flip_probability = scalar<double>(ak.second, f, full);
+        else if (k == "hue_shift_deg")
+          a.hue_shift_deg = scalar<double>(ak.second, f, full);
+        else if (k == "saturation")
+          a.saturation = scalar<double>(ak.second, f, full);
+        else if (k == "value")
+          a.value = scalar<double>(ak.second, f, full);
+        else if (k == "blur_probability")
+          a.blur_probability = scalar<double>(ak.second, f, full);
+        else if (k == "noise_probability")
+          a.noise_probability = scalar<double>(ak.second, f, full);
+        else if (k == "jpeg_probability")
+          a.jpeg_probability = scalar<double>(ak.second, f, full);
+        else if (k == "occlusion_probability")
+          a.occlusion_probability = scalar<double>(ak.second, f, full);
+        else
+          throw core::ConfigError(f, full, "unknown key");
       }
       if (std::string why = o.augment.validate(); !why.empty()) {
         throw core::ConfigError(f, "augment", why);
@@ -559,18 +583,30 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       if (o.optimizer != "adam" && o.optimizer != "sgd") {
         throw core::ConfigError(f, key, "must be 'adam' or 'sgd'");
       }
-    } else if (key == "learning_rate") o.learning_rate = scalar<double>(v, f, key);
-    else if (key == "weight_decay") o.weight_decay = scalar<double>(v, f, key);
-    else if (key == "warmup_steps") o.warmup_steps = scalar<int>(v, f, key);
-    else if (key == "epochs") o.epochs = scalar<int>(v, f, key);
-    else if (key == "batch_size") o.batch_size = scalar<int>(v, f, key);
-    else if (key == "checkpoint_every") o.checkpoint_every = scalar<int>(v, f, key);
-    else if (key == "log_every") o.log_every = scalar<int>(v, f, key);
-    else if (key == "seed") o.seed = scalar<std::uint64_t>(v, f, key);
-    else if (key == "threads") o.threads = scalar<int>(v, f, key);
-    else if (key == "anchors_from_data") o.anchors_from_data = scalar<bool>(v, f, key);
-    else if (key == "val_min_height_px") o.val_min_height_px = scalar<double>(v, f, key);
-    else throw core::ConfigError(f, key, "unknown key");
+    } else if (key == "learning_rate")
+      o.learning_rate = scalar<double>(v, f, key);
+    else if (key == "weight_decay")
+      o.weight_decay = scalar<double>(v, f, key);
+    else if (key == "warmup_steps")
+      o.warmup_steps = scalar<int>(v, f, key);
+    else if (key == "epochs")
+      o.epochs = scalar<int>(v, f, key);
+    else if (key == "batch_size")
+      o.batch_size = scalar<int>(v, f, key);
+    else if (key == "checkpoint_every")
+      o.checkpoint_every = scalar<int>(v, f, key);
+    else if (key == "log_every")
+      o.log_every = scalar<int>(v, f, key);
+    else if (key == "seed")
+      o.seed = scalar<std::uint64_t>(v, f, key);
+    else if (key == "threads")
+      o.threads = scalar<int>(v, f, key);
+    else if (key == "anchors_from_data")
+      o.anchors_from_data = scalar<bool>(v, f, key);
+    else if (key == "val_min_height_px")
+      o.val_min_height_px = scalar<double>(v, f, key);
+    else
+      throw core::ConfigError(f, key, "unknown key");
   }
   DetectorTrainOptions check = o;
   if (check.train_data.empty()) check.train_data = {"."};

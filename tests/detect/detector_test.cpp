@@ -1,13 +1,14 @@
 // Scope: detect — network descriptions (presets, validation, JSON round trip, FLOPs), raw
 // head decoding against the box encoding, and loading models: good ones run on both
 // backends, bad files give errors naming the file.
+#include "conesight/detect/detector.h"
+
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
-#include "conesight/detect/detector.h"
 #include "conesight/detect/network.h"
 #include "conesight/train/detector_training.h"
 
@@ -17,8 +18,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() /
-                     ("conesight_detector_test_" + std::to_string(getpid())) / name;
+  const fs::path p =
+      fs::temp_directory_path() / ("conesight_detector_test_" + std::to_string(getpid())) / name;
   fs::create_directories(p.parent_path());
   return p;
 }
@@ -48,11 +49,11 @@ TEST(Network, FlopsMatchAHandCount) {
   c.input_width = 64;
   c.input_height = 32;
   ASSERT_EQ(c.validate(), "");
-  const double s2 = 32 * 16, s4 = 16 * 8;  // output pixels at stride 2 and 4
-  const double macs = 9 * 3 * 4 * s2 + 9 * 4 * 8 * s4   // stem, downsample
-                      + (8 * 4 + 9 * 4 * 8) * s4         // residual block
-                      + 8 * 4 * s4 + 9 * 4 * 8 * s4      // neck 1x1, pre-head 3x3
-                      + 8 * 27 * s4;                     // head
+  const double s2 = 32 * 16, s4 = 16 * 8;              // output pixels at stride 2 and 4
+  const double macs = 9 * 3 * 4 * s2 + 9 * 4 * 8 * s4  // stem, downsample
+                      + (8 * 4 + 9 * 4 * 8) * s4       // residual block
+                      + 8 * 4 * s4 + 9 * 4 * 8 * s4    // neck 1x1, pre-head 3x3
+                      + 8 * 27 * s4;                   // head
   EXPECT_NEAR(c.gflops(64, 32), 2 * macs / 1e9, 1e-12);
 }
 
@@ -94,11 +95,11 @@ TEST(Decode, RecoversTheEncodedBoxAndClass) {
   at(1) = static_cast<float>(e.ty);
   at(2) = static_cast<float>(e.tw);
   at(3) = static_cast<float>(e.th);
-  at(4) = 6.0f;        // objectness 0.9975
-  at(5 + 1) = 10.0f;   // yellow
+  at(4) = 6.0f;       // objectness 0.9975
+  at(5 + 1) = 10.0f;  // yellow
   for (int h = 0; h < 3; ++h) {
-    views.push_back({data[h].data(), c.head_channels(), 32 / c.head_stride(h),
-                     64 / c.head_stride(h)});
+    views.push_back(
+        {data[h].data(), c.head_channels(), 32 / c.head_stride(h), 64 / c.head_stride(h)});
   }
   const auto dets = decode_heads(views, c, 0.5, 64, 32);
   ASSERT_EQ(dets.size(), 1u);

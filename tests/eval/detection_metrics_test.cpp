@@ -54,8 +54,8 @@ TEST(DetectionMetrics, WrongClassDuplicatesAndSmallBoxes) {
   ev.add_image(dets, truth);
   const DetectionMetrics m = ev.compute();
   EXPECT_EQ(m.truth_count[0], 1);
-  EXPECT_DOUBLE_EQ(m.ap[0], 1.0);     // blue: TP first, then an FP after full recall
-  EXPECT_DOUBLE_EQ(m.ap[1], 0.0);     // yellow: no truth -> not in the mean
+  EXPECT_DOUBLE_EQ(m.ap[0], 1.0);  // blue: TP first, then an FP after full recall
+  EXPECT_DOUBLE_EQ(m.ap[1], 0.0);  // yellow: no truth -> not in the mean
   EXPECT_DOUBLE_EQ(m.map50, 1.0);
   EXPECT_NEAR(m.precision, 1.0 / 3.0, 1e-12);
   EXPECT_DOUBLE_EQ(m.recall, 1.0);
@@ -79,9 +79,9 @@ TEST(DetectionMetrics, BoxesNearTheMinimumHeightAreNeitherMissedNorFalse) {
   const std::vector<TruthBox> truth = {{ConeClass::kBlue, {10, 10, 15, 18.5}},     // 8.5 px
                                        {ConeClass::kYellow, {40, 10, 45, 17.5}}};  // 7.5 px
   const std::vector<detect::Detection> dets = {
-      {ConeClass::kBlue, {10, 10.5, 15, 18.1}, 0.9},    // 7.6 px, but it found a counted cone
-      {ConeClass::kYellow, {40, 9.5, 45, 18.0}, 0.8},   // 8.5 px on an ignored cone: ignored
-      {ConeClass::kYellow, {200, 10, 205, 17}, 0.7},    // 7 px, matches nothing: ignored
+      {ConeClass::kBlue, {10, 10.5, 15, 18.1}, 0.9},   // 7.6 px, but it found a counted cone
+      {ConeClass::kYellow, {40, 9.5, 45, 18.0}, 0.8},  // 8.5 px on an ignored cone: ignored
+      {ConeClass::kYellow, {200, 10, 205, 17}, 0.7},   // 7 px, matches nothing: ignored
   };
   ev.add_image(dets, truth);
   const DetectionMetrics m = ev.compute();

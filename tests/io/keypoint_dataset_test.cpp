@@ -1,14 +1,15 @@
 // Scope: io — keypoint crop datasets: RektNet CSV and Label Studio (the real AUEB set), the
 // canonical ordering of click-order points (upright and knocked-over cones), bad input.
+#include "conesight/io/keypoint_dataset.h"
+
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
-#include <unistd.h>
 
 #include "conesight/core/cone.h"
-#include "conesight/io/keypoint_dataset.h"
 
 namespace conesight::io {
 namespace {
@@ -17,8 +18,8 @@ namespace fs = std::filesystem;
 using Points = std::array<core::Vec2, core::kNumKeypoints>;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() /
-                     ("conesight_kp_test_" + std::to_string(getpid())) / name;
+  const fs::path p =
+      fs::temp_directory_path() / ("conesight_kp_test_" + std::to_string(getpid())) / name;
   fs::remove_all(p);
   fs::create_directories(p);
   return p;

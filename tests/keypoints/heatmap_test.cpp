@@ -1,13 +1,12 @@
 // Scope: keypoints — soft-argmax (delta heatmaps give their cell, mixtures their mean, the
 // spread reads the uncertainty) and the crop <-> image mapping (round trip, box edges, the
 // pixels cut_crop samples).
+#include "conesight/keypoints/heatmap.h"
+
 #include <gtest/gtest.h>
 
-#include <vector>
-
 #include <opencv2/imgproc.hpp>
-
-#include "conesight/keypoints/heatmap.h"
+#include <vector>
 
 namespace conesight::keypoints {
 namespace {
@@ -49,7 +48,7 @@ TEST(CropWindow, MapsTheBoxEdgesToTheInputEdgesAndRoundTrips) {
 TEST(CropWindow, CutCropSamplesTheMappedPixels) {
   cv::Mat img(200, 300, CV_8UC3, cv::Scalar(0, 0, 0));
   cv::rectangle(img, cv::Rect(120, 60, 4, 4), cv::Scalar(255, 255, 255), cv::FILLED);  // 120..123
-  const core::Box box{99.5, 39.5, 159.5, 99.5};  // 60 x 60 px, pixels 100..159
+  const core::Box box{99.5, 39.5, 159.5, 99.5};        // 60 x 60 px, pixels 100..159
   const CropWindow w = crop_window(box, 0.0, 30, 30);  // 2x down
   const cv::Mat crop = cut_crop(img, w, 30, 30);
   ASSERT_EQ(crop.cols, 30);

@@ -1,19 +1,20 @@
 // Scope: train — the five-term loss (zero at a perfect prediction, positive otherwise), a tiny
 // network overfitting a handful of images, same seed same run, resume equals an uninterrupted
 // run, the Darknet export running identically in OpenCV DNN, and bad data/config/model files.
+#include "conesight/train/detector_training.h"
+
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <unistd.h>
 
 #include "conesight/core/random.h"
 #include "conesight/core/result.h"
 #include "conesight/detect/detector.h"
 #include "conesight/eval/detection_metrics.h"
-#include "conesight/train/detector_training.h"
 #include "detect/yolo_net.h"
 #include "train/detector_loss.h"
 
@@ -23,8 +24,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() /
-                     ("conesight_train_test_" + std::to_string(getpid())) / name;
+  const fs::path p =
+      fs::temp_directory_path() / ("conesight_train_test_" + std::to_string(getpid())) / name;
   fs::remove_all(p);
   fs::create_directories(p);
   return p;
@@ -51,8 +52,8 @@ fs::path write_dataset(const std::string& name, int n, int w, int h, std::uint64
       const int ch = rng.uniform_int(14, 26), cw = ch * 2 / 3;
       const int x0 = (k * w) / cones + rng.uniform_int(2, w / cones - cw - 2);
       const int y0 = rng.uniform_int(2, h - ch - 2);
-      const std::vector<cv::Point> tri = {{x0, y0 + ch - 1}, {x0 + cw - 1, y0 + ch - 1},
-                                          {x0 + (cw - 1) / 2, y0}};
+      const std::vector<cv::Point> tri = {
+          {x0, y0 + ch - 1}, {x0 + cw - 1, y0 + ch - 1}, {x0 + (cw - 1) / 2, y0}};
       cv::fillConvexPoly(img, tri, colours[cls]);
       cv::line(img, {x0 + cw / 4, y0 + ch / 2}, {x0 + 3 * cw / 4, y0 + ch / 2},
                cv::Scalar(240, 240, 240), 2);
@@ -156,7 +157,7 @@ TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
   const LossGains g;
   // Each perturbation moves one term off its optimum.
   const std::vector<std::pair<std::string, std::function<void(torch::Tensor&)>>> cases = {
-      {"xy", [](torch::Tensor& t) { t.add_(0.7); }},   // shifts every channel incl. x, y
+      {"xy", [](torch::Tensor& t) { t.add_(0.7); }},  // shifts every channel incl. x, y
       {"bg", [](torch::Tensor& t) { t[0][4][0][0] = 3.0; }},
   };
   for (const auto& [name, change] : cases) {
@@ -177,7 +178,8 @@ TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
   {
     torch::NoGradGuard ng;
     for (auto& t : p.heads) {  // swaps which class is confident, at every anchor
-      for (int a = 0; a < c.anchors_per_head; ++a) t.narrow(1, a * (5 + c.num_classes) + 5, 4).neg_();
+      for (int a = 0; a < c.anchors_per_head; ++a)
+        t.narrow(1, a * (5 + c.num_classes) + 5, 4).neg_();
     }
   }
   internal::LossTerms bad = internal::yolo_loss(p.heads, p.truth, c, only_cls);

@@ -12,10 +12,9 @@
 
 #include <filesystem>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "conesight/core/result.h"
 #include "conesight/detect/boxes.h"

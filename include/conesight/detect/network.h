@@ -9,10 +9,9 @@
 /// channels a*(5+C) .. a*(5+C)+4+C hold tx, ty, tw, th, objectness, then C class logits;
 /// centre = (sigmoid(t) + cell) * stride, size = anchor * exp(t) (detect/boxes.h).
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "conesight/detect/anchors.h"
 

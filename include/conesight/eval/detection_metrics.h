@@ -6,10 +6,9 @@
 
 #include <array>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "conesight/core/cone.h"
 #include "conesight/core/labels.h"
@@ -27,8 +26,8 @@ struct TruthBox {
 };
 
 struct DetectionMetricsOptions {
-  double iou_threshold = 0.5;      ///< a detection matches a truth box of its class at this IoU
-  double score_threshold = 0.5;    ///< operating point for precision and recall
+  double iou_threshold = 0.5;    ///< a detection matches a truth box of its class at this IoU
+  double score_threshold = 0.5;  ///< operating point for precision and recall
   /// Truth boxes lower than this are not counted; detections matching them, or lower than
   /// this themselves, are ignored rather than false positives.
   double min_height_px = 0;
@@ -42,12 +41,12 @@ struct HeightBin {
 };
 
 struct DetectionMetrics {
-  double map50 = 0;                                    ///< mean AP over classes with truth
-  std::array<double, core::kNumConeClasses> ap{};      ///< per class
+  double map50 = 0;                                ///< mean AP over classes with truth
+  std::array<double, core::kNumConeClasses> ap{};  ///< per class
   std::array<int, core::kNumConeClasses> truth_count{};
-  double precision = 0, recall = 0;                    ///< at score_threshold
-  std::vector<HeightBin> median_iou_by_height;         ///< matched boxes at score_threshold
-  std::vector<double> pr_recall, pr_precision;         ///< all-class PR curve (by score)
+  double precision = 0, recall = 0;             ///< at score_threshold
+  std::vector<HeightBin> median_iou_by_height;  ///< matched boxes at score_threshold
+  std::vector<double> pr_recall, pr_precision;  ///< all-class PR curve (by score)
 };
 
 /// Accumulates images, then computes the metrics. Matching per image and class is greedy by
@@ -85,8 +84,8 @@ nlohmann::json to_json(const DetectionMetrics& m);
 /// What evaluate_detector() ran over.
 struct DetectorEvalReport {
   DetectionMetrics metrics;
-  int images = 0;    ///< images scored
-  int skipped = 0;   ///< images that could not be read or run (named through `log`)
+  int images = 0;   ///< images scored
+  int skipped = 0;  ///< images that could not be read or run (named through `log`)
   double seconds = 0;
 };
 
@@ -98,14 +97,13 @@ struct DetectorEvalReport {
 DetectorEvalReport evaluate_detector(
     detect::Detector& detector, const std::vector<io::YoloDataset>& datasets,
     const DetectionMetricsOptions& options, const std::function<void(const std::string&)>& log,
-    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>&
-        draw = nullptr);
+    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>& draw =
+        nullptr);
 
 /// The image with its truth boxes (thin, white) and the detections at or above
 /// `score_threshold` (thick, in the class's colour, with the score).
 cv::Mat draw_detections(const cv::Mat& image, const std::vector<io::YoloBox>& truth,
-                        const std::vector<detect::Detection>& detections,
-                        double score_threshold);
+                        const std::vector<detect::Detection>& detections, double score_threshold);
 
 /// The all-class precision-recall curve.
 Plot pr_curve_plot(const DetectionMetrics& m, const std::string& title);

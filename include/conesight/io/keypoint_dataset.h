@@ -14,10 +14,9 @@
 
 #include <array>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "conesight/core/cone.h"
 #include "conesight/core/geometry.h"

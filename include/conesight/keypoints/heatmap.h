@@ -5,9 +5,8 @@
 /// cannot import a soft-argmax from ONNX) shares it; and the mapping between a cone crop and
 /// the full image.
 
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "conesight/core/geometry.h"
 #include "conesight/core/labels.h"
@@ -46,7 +45,6 @@ CropWindow crop_window(const core::Box& box, double margin, int input_width, int
 
 /// Cuts the window out of `image` (BGR) at the network input size with bilinear sampling;
 /// parts outside the image are grey (127).
-cv::Mat cut_crop(const cv::Mat& image, const CropWindow& window, int input_width,
-                 int input_height);
+cv::Mat cut_crop(const cv::Mat& image, const CropWindow& window, int input_width, int input_height);
 
 }  // namespace conesight::keypoints

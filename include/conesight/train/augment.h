@@ -5,10 +5,9 @@
 /// yellow yellow), blur, sensor noise, JPEG artefacts and partial occlusion. Deterministic:
 /// the same Rng state gives the same output.
 
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "conesight/core/random.h"
 #include "conesight/io/yolo_dataset.h"
@@ -21,13 +20,13 @@ struct AugmentOptions {
   /// Horizontal stretch x (1 +- aspect): real datasets are often exported stretched (the
   /// public FS set is 16:9 squeezed to 1:1).
   double aspect = 0.25;
-  double flip_probability = 0.5;     ///< horizontal flip (a single cone is symmetric)
-  double hue_shift_deg = 4;          ///< +- (OpenCV hue is 2 degrees per unit)
-  double saturation = 0.35;          ///< scale in 1 +- this
-  double value = 0.4;                ///< brightness scale in 1 +- this
-  double blur_probability = 0.2;     ///< Gaussian blur, sigma 0.4..1.2 px
-  double noise_probability = 0.3;    ///< Gaussian noise, sigma 2..7 grey levels
-  double jpeg_probability = 0.3;     ///< re-compression at quality 35..90
+  double flip_probability = 0.5;       ///< horizontal flip (a single cone is symmetric)
+  double hue_shift_deg = 4;            ///< +- (OpenCV hue is 2 degrees per unit)
+  double saturation = 0.35;            ///< scale in 1 +- this
+  double value = 0.4;                  ///< brightness scale in 1 +- this
+  double blur_probability = 0.2;       ///< Gaussian blur, sigma 0.4..1.2 px
+  double noise_probability = 0.3;      ///< Gaussian noise, sigma 2..7 grey levels
+  double jpeg_probability = 0.3;       ///< re-compression at quality 35..90
   double occlusion_probability = 0.3;  ///< per image: cover 15..40% of up to 2 cones
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
   double min_visible_fraction = 0.4;
@@ -44,8 +43,7 @@ struct AugmentedSample {
 
 /// Places `image` (with `boxes`, pixel edges) on an out_width x out_height canvas. With
 /// options.enabled false: no change but padding/cropping at the top-left (validation).
-AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes,
-                        int out_width, int out_height, const AugmentOptions& options,
-                        core::Rng& rng);
+AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes, int out_width,
+                        int out_height, const AugmentOptions& options, core::Rng& rng);
 
 }  // namespace conesight::train

@@ -47,8 +47,8 @@ struct DetectorTrainOptions {
   int checkpoint_every = 200;  ///< steps
   int log_every = 20;          ///< steps between progress lines
   std::uint64_t seed = 1;
-  int threads = 2;             ///< intra-op threads of libtorch
-  bool resume = false;         ///< continue from out/checkpoint
+  int threads = 2;      ///< intra-op threads of libtorch
+  bool resume = false;  ///< continue from out/checkpoint
   /// Stop (with a checkpoint, without model.pt) once this many steps are done in total; 0 =
   /// run all epochs. For time-boxed sessions: --resume continues.
   int stop_after_steps = 0;
