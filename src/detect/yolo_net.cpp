@@ -1,7 +1,6 @@
 #include "yolo_net.h"
 
 #include <map>
-#include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>

@@ -197,9 +197,9 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
   c10::InferenceMode guard;
   eval::DetectionMetricsOptions mo;
   mo.min_height_px = min_height;
-  mo.score_threshold = detect::DetectorOptions{}.score_threshold;
-  eval::DetectionEvaluator ev(mo);
   const detect::DetectorOptions dopt;
+  mo.score_threshold = dopt.score_threshold;
+  eval::DetectionEvaluator ev(mo);
   for (const auto& ref : data.samples) {
     auto s = io::load_yolo_sample(data.sets[ref.dataset], ref.index);
     if (!s) {
