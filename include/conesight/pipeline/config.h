@@ -1,0 +1,147 @@
+#pragma once
+/// @file
+/// Configuration of the perception pipeline: one YAML file (docs/pipeline.md) whose keys map
+/// onto the Options structs below. Every struct has defaults and validate(); the file is
+/// validated as a whole when it is loaded and errors are thrown as core::ConfigError naming the
+/// file, the key and the reason.
+
+#include <filesystem>
+#include <string>
+
+#include "conesight/detect/detector.h"
+#include "conesight/keypoints/keypoint_detector.h"
+#include "conesight/mono/pnp.h"
+#include "conesight/stereo/cone_cluster.h"
+#include "conesight/stereo/disparity.h"
+#include "conesight/sync/clock_sync.h"
+
+namespace conesight::pipeline {
+
+/// Time treatment of the mono camera (paper III): clock translation and re-stamping.
+struct TimeOptions {
+  sync::ClockSyncOptions clock;  ///< translator window, warm-up, 15 ms drop rule, step detection
+  /// Stereo stamps remembered for re-stamping (the most recent ones), triggers.
+  int stereo_history = 64;
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// Software binning and horizon cropping of the detector inputs (paper V-A).
+struct PreprocessOptions {
+  /// Binning factor of the mono image for the detector (2: 1600x640 -> 800x320); the
+  /// keypoints use the full resolution. 1 = none.
+  int mono_binning = 2;
+  /// Cut the rows above the horizon (plus `horizon_margin_deg`) from the detector inputs. The
+  /// horizon is computed from the rig (each camera's intrinsics and T_vehicle_camera).
+  bool crop_above_horizon = true;
+  /// Rows up to this angle above the vehicle's horizontal plane are kept (body pitch, mount
+  /// tolerance), degrees.
+  double horizon_margin_deg = 2.0;
+  /// The kept height is rounded up to a multiple of this many rows (the detector pads to its
+  /// largest stride anyway, so cutting fewer rows than a stride gains nothing), rows.
+  int crop_row_multiple = 32;
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// The cone detector shared by both pipelines.
+struct DetectOptions {
+  /// Model file (`.pt`, Darknet `.cfg` or `.onnx`). A relative path is looked up from the
+  /// working directory, then from the conesight source tree.
+  std::string model = "models/detector/compact.pt";
+  detect::DetectorOptions detector;
+  /// Run the mono and stereo detector inputs as one batch (they have the same size after
+  /// binning and cropping); otherwise one call each.
+  bool batch = true;
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// The mono pipeline: detect on the binned image, keypoints on the full-resolution one, PnP.
+struct MonoPipelineOptions {
+  bool enabled = true;
+  /// Keypoint model (`.pt`). Empty: the mono pipeline is off (reported once at start).
+  std::string keypoint_model = "models/keypoints/keypoints.pt";
+  keypoints::KeypointOptions keypoints;
+  mono::PnpOptions pnp;
+  /// Mono landmarks beyond this distance from the camera are discarded: measured, mono is
+  /// worse than stereo everywhere and above 0.3 m mean error beyond 8 m
+  /// (docs/localization.md), m.
+  double max_range_m = 8.0;
+  /// Boxes lower than this (full-resolution mono pixels) are not sent to the keypoint network.
+  double min_box_height_px = 10.0;
+  /// PnP results with a larger RMS reprojection error are discarded, px.
+  double max_reprojection_px = 6.0;
+  /// Discard PnP results flagged implausible (tilted, below ground).
+  bool reject_implausible = true;
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// The stereo pipeline: detect on the rectified left image, SGM disparity, clustering.
+struct StereoPipelineOptions {
+  bool enabled = true;
+  stereo::DisparityOptions disparity;
+  stereo::ClusterOptions cluster;
+  double max_range_m = 30.0;       ///< stereo landmarks beyond this are discarded, m
+  double min_box_height_px = 5.0;  ///< smaller boxes are not clustered, stereo-left pixels
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// Fusion of cones seen by both pipelines.
+struct MergeOptions {
+  /// A mono and a stereo landmark closer than this on the ground plane are one cone, m.
+  double gate_m = 0.8;
+  /// Standard deviation floor added to every covariance before weighting (a PnP or cluster
+  /// covariance can be overconfident), m.
+  double min_sigma_m = 0.03;
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// Output files of `conesight run`.
+struct OutputOptions {
+  bool csv = false;    ///< also write landmarks.csv
+  bool fsync = false;  ///< fsync the JSON Lines file after each frame (power-loss safety)
+  /// Write an annotated mono image (boxes, keypoints, distances) every this many frames into
+  /// annotated/; 0 = none.
+  int annotate_every = 0;
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// Everything the pipeline is configured by.
+struct PipelineOptions {
+  TimeOptions time;
+  PreprocessOptions preprocess;
+  DetectOptions detect;
+  MonoPipelineOptions mono;
+  StereoPipelineOptions stereo;
+  MergeOptions merge;
+  OutputOptions output;
+  /// Worker threads: 2 runs the stereo disparity beside the detector and the mono stages
+  /// (the paper's two cores); 1 runs everything in sequence.
+  int threads = 2;
+  /// Empty when valid, otherwise "key: reason" (key as in the YAML, e.g. "mono.max_range_m").
+  std::string validate() const;
+};
+
+/// Loads a pipeline YAML over the defaults. Keys absent from the file keep their defaults.
+/// Throws core::ConfigError naming the file, the key and the reason (unreadable file, invalid
+/// YAML, unknown key, wrong type, invalid value).
+PipelineOptions load_pipeline_config(const std::filesystem::path& file);
+
+/// Parses pipeline YAML text; `source` names it in errors. Throws core::ConfigError.
+PipelineOptions parse_pipeline_config(const std::string& yaml_text, const std::string& source);
+
+/// The resolved configuration as YAML, every key written (what `--print-config` shows);
+/// parse_pipeline_config reads it back to the same values.
+std::string pipeline_config_to_yaml(const PipelineOptions& options);
+
+/// A model path as the pipeline opens it: absolute or existing relative to the working
+/// directory as given, else relative to the conesight source tree when it exists there, else
+/// unchanged (the loader then names it in its error).
+std::filesystem::path resolve_model_path(const std::string& path);
+
+}  // namespace conesight::pipeline

@@ -1,0 +1,408 @@
+#include "conesight/pipeline/pipeline.h"
+
+#include <chrono>
+#include <cstdio>
+#include <future>
+#include <optional>
+#include <stdexcept>
+
+#include "conesight/detect/detector.h"
+#include "conesight/mono/pnp.h"
+#include "conesight/stereo/cone_cluster.h"
+#include "conesight/stereo/disparity.h"
+
+namespace conesight::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+std::string fixed(double v, int digits = 1) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
+  return buf;
+}
+
+/// The tallest cone's height plus a margin: a camera lower than this can see cone tops above
+/// the horizon, so its rows above the horizon are not cut.
+constexpr double kMinCameraHeightForCropM = 0.6;
+
+const cv::Mat* delivered_image(const io::FrameRecord& frame, const std::string& camera) {
+  if (camera.empty()) return nullptr;
+  const io::CameraRecord* rec = frame.camera(camera);
+  if (rec == nullptr || !rec->delivered || rec->image.empty()) return nullptr;
+  return &rec->image;
+}
+
+/// What the stereo thread hands back.
+struct StereoOutput {
+  std::vector<ConeMeasurement> cones;
+  std::vector<std::string> warnings;
+  double disparity_ms = 0, cluster_ms = 0;
+};
+
+}  // namespace
+
+struct Pipeline::Impl {
+  core::Rig rig;
+  PipelineOptions options;
+  PipelineStages stages;
+  std::optional<detect::Detector> detector;
+  std::optional<keypoints::KeypointDetector> keypoint_net;
+  std::unique_ptr<TimeTreatment> time;
+  std::vector<std::string> notes;
+
+  bool mono_on = false, stereo_on = false;
+  core::CameraModel mono_camera;
+  std::unique_ptr<mono::PnpLocalizer> pnp;
+  DetectorView mono_view, stereo_view;
+
+  std::unique_ptr<stereo::StereoRectifier> rectifier;
+  std::unique_ptr<stereo::DisparityEstimator> sgm;
+  std::unique_ptr<stereo::ConeClusterLocalizer> cluster;
+
+  void plan_views();
+  StereoOutput run_stereo(const cv::Mat& left, const cv::Mat& right,
+                          std::shared_future<std::vector<detect::Detection>> boxes) const;
+};
+
+void Pipeline::Impl::plan_views() {
+  const PreprocessOptions& p = options.preprocess;
+  double mono_row = 0, stereo_row = 0;
+  if (mono_on) {
+    const core::CameraConfig& cfg = rig.camera(rig.mono);
+    const core::CameraModel binned = mono_camera.binned(p.mono_binning);
+    if (p.crop_above_horizon && cfg.T_vehicle_camera.translation().z() > kMinCameraHeightForCropM)
+      mono_row = horizon_row(binned, cfg.T_vehicle_camera, p.horizon_margin_deg);
+  }
+  if (stereo_on) {
+    if (p.crop_above_horizon &&
+        rectifier->T_vehicle_rectified().translation().z() > kMinCameraHeightForCropM)
+      stereo_row = horizon_row(rectifier->rectified_camera(), rectifier->T_vehicle_rectified(),
+                               p.horizon_margin_deg);
+  }
+  if (mono_on) {
+    mono_view = plan_view(mono_camera.width(), mono_camera.height(), p.mono_binning, mono_row,
+                          p.crop_row_multiple);
+  }
+  if (stereo_on) {
+    const core::CameraModel& c = rectifier->rectified_camera();
+    stereo_view = plan_view(c.width(), c.height(), 1, stereo_row, p.crop_row_multiple);
+  }
+  // Equal sizes let the detector run both images as one batch: keep the larger of the two.
+  if (mono_on && stereo_on && options.detect.batch && mono_view.width == stereo_view.width &&
+      mono_camera.height() / p.mono_binning == rectifier->rectified_camera().height()) {
+    const double row = std::min(mono_row, stereo_row);
+    mono_view = plan_view(mono_camera.width(), mono_camera.height(), p.mono_binning, row,
+                          p.crop_row_multiple);
+    stereo_view = plan_view(rectifier->rectified_camera().width(),
+                            rectifier->rectified_camera().height(), 1, row, p.crop_row_multiple);
+  }
+  if (mono_on)
+    notes.push_back("mono detector input: " + std::to_string(mono_view.width) + "x" +
+                    std::to_string(mono_view.height) + " (binned " +
+                    std::to_string(mono_view.binning) + "x, rows from " +
+                    std::to_string(mono_view.y0) + "; horizon + margin at row " + fixed(mono_row) +
+                    ")");
+  if (stereo_on)
+    notes.push_back("stereo detector input: " + std::to_string(stereo_view.width) + "x" +
+                    std::to_string(stereo_view.height) + " (rows from " +
+                    std::to_string(stereo_view.y0) + "; horizon + margin at row " +
+                    fixed(stereo_row) + ")");
+}
+
+StereoOutput Pipeline::Impl::run_stereo(
+    const cv::Mat& left, const cv::Mat& right,
+    std::shared_future<std::vector<detect::Detection>> boxes) const {
+  StereoOutput out;
+  const auto t0 = Clock::now();
+  const auto disparity = sgm->compute(left, right);
+  out.disparity_ms = ms_since(t0);
+  const std::vector<detect::Detection>& dets = boxes.get();
+  if (!disparity.ok()) {
+    out.warnings.push_back("stereo disparity: " + disparity.error().message);
+    return out;
+  }
+  const auto t1 = Clock::now();
+  const core::Mat3 R = rectifier->T_vehicle_rectified().linear();
+  for (const detect::Detection& d : dets) {
+    const core::Box box = stereo_view.to_source(d.box);
+    if (box.height() < options.stereo.min_box_height_px) continue;
+    const auto est = cluster->localize(left, right, *disparity, box, d.cone_class);
+    if (!est.ok()) continue;  // too few points of the cone's colour: no 3D estimate
+    const double range = est->p_cone_in_camera.norm();
+    if (range > options.stereo.max_range_m) continue;
+    ConeMeasurement m;
+    m.cone_class = d.cone_class;
+    m.p_cone_in_vehicle = est->p_cone_in_vehicle;
+    m.covariance_vehicle = R * est->covariance_camera * R.transpose();
+    m.confidence = d.score;
+    m.range_m = range;
+    m.box = box;
+    out.cones.push_back(std::move(m));
+  }
+  out.cluster_ms = ms_since(t1);
+  return out;
+}
+
+Pipeline::Pipeline(const core::Rig& rig, const PipelineOptions& options, PipelineStages stages)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  if (std::string why = options.validate(); !why.empty())
+    throw std::invalid_argument("pipeline options: " + why);
+  if (std::string why = rig.validate(); !why.empty())
+    throw core::ConfigError("rig " + rig.name, "", why);
+  m.rig = rig;
+  m.options = options;
+  m.stages = std::move(stages);
+  m.time = std::make_unique<TimeTreatment>(options.time);
+
+  m.stereo_on = options.stereo.enabled && !rig.stereo.left.empty() && !rig.stereo.right.empty();
+  if (options.stereo.enabled && !m.stereo_on)
+    m.notes.push_back("stereo pipeline off: the rig has no stereo pair");
+  if (m.stereo_on) {
+    m.rectifier = std::make_unique<stereo::StereoRectifier>(rig);
+    m.sgm = std::make_unique<stereo::DisparityEstimator>(options.stereo.disparity);
+    m.cluster = std::make_unique<stereo::ConeClusterLocalizer>(
+        m.rectifier->rectified_camera(), m.rectifier->baseline_m(),
+        m.rectifier->T_vehicle_rectified(), options.stereo.cluster);
+  }
+
+  m.mono_on = options.mono.enabled && !rig.mono.empty();
+  if (options.mono.enabled && rig.mono.empty())
+    m.notes.push_back("mono pipeline off: the rig has no mono camera");
+  if (m.mono_on && !m.stages.keypoints) {
+    const std::string& model = options.mono.keypoint_model;
+    const fs::path path = resolve_model_path(model);
+    std::error_code ec;
+    if (model.empty()) {
+      m.mono_on = false;
+      m.notes.push_back("mono pipeline off: no keypoint model configured (mono.keypoint_model)");
+    } else if (!fs::exists(path, ec)) {
+      if (model != MonoPipelineOptions{}.keypoint_model)
+        throw std::runtime_error(model + ": mono.keypoint_model: no such file");
+      m.mono_on = false;
+      m.notes.push_back("mono pipeline off: no keypoint model at " + model +
+                        " (train one with `conesight train keypoints`, or set "
+                        "mono.keypoint_model)");
+    } else {
+      m.keypoint_net.emplace(keypoints::KeypointDetector::load(path, options.mono.keypoints));
+      m.notes.push_back("keypoint model: " + path.string());
+    }
+  }
+  if (m.mono_on) {
+    const core::CameraConfig& cfg = rig.camera(rig.mono);
+    m.mono_camera = cfg.model();
+    m.pnp =
+        std::make_unique<mono::PnpLocalizer>(m.mono_camera, cfg.T_vehicle_camera, options.mono.pnp);
+  }
+  if (!m.mono_on && !m.stereo_on)
+    throw core::ConfigError("pipeline", "mono.enabled",
+                            "neither pipeline can run (" +
+                                (m.notes.empty() ? std::string("both disabled") : m.notes.back()) +
+                                ")");
+  if (!m.stages.detect) {
+    const fs::path path = resolve_model_path(options.detect.model);
+    m.detector.emplace(detect::Detector::load(path, options.detect.detector));
+    m.notes.push_back("detector: " + path.string() + " (" + m.detector->backend() + ")");
+  }
+  m.plan_views();
+}
+
+Pipeline::~Pipeline() = default;
+
+core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
+  Impl& m = *impl_;
+  const auto t_start = Clock::now();
+  FrameResult r;
+  r.index = frame.index;
+  r.stamp_ns = frame.stereo_stamp_ns;
+
+  const MonoTime mono_time = m.time->process(frame, m.mono_on ? m.rig.mono : std::string());
+  r.mono_time = mono_time.status;
+  r.mono_shift_ns = mono_time.shift_ns;
+  const bool mono_timed =
+      mono_time.status == MonoTimeStatus::kKept || mono_time.status == MonoTimeStatus::kHostStamped;
+  const cv::Mat* mono_image =
+      m.mono_on && mono_timed ? delivered_image(frame, m.rig.mono) : nullptr;
+  const cv::Mat* left_raw = m.stereo_on ? delivered_image(frame, m.rig.stereo.left) : nullptr;
+  const cv::Mat* right_raw = m.stereo_on ? delivered_image(frame, m.rig.stereo.right) : nullptr;
+  if (m.stereo_on && (left_raw == nullptr) != (right_raw == nullptr))
+    r.warnings.push_back("stereo: only one image of the pair delivered");
+  const bool stereo_here = left_raw != nullptr && right_raw != nullptr;
+  if (mono_image == nullptr && !stereo_here) {
+    const bool time_skipped = m.mono_on && !mono_timed &&
+                              mono_time.status != MonoTimeStatus::kAbsent &&
+                              mono_time.status != MonoTimeStatus::kLost;
+    if (time_skipped) {
+      // Only the mono image was there and its stamp was not usable: an empty but valid frame.
+      r.timing.total = ms_since(t_start);
+      return r;
+    }
+    return core::fail("frame " + std::to_string(frame.index) +
+                      ": no usable image (no delivered mono image with a valid stamp, no "
+                      "stereo pair)");
+  }
+
+  // Prepare: detector inputs, rectified pair.
+  const auto t_prep = Clock::now();
+  std::vector<cv::Mat> inputs;
+  int mono_slot = -1, stereo_slot = -1;
+  cv::Mat left, right;
+  if (mono_image != nullptr) {
+    auto in = make_detector_input(*mono_image, m.mono_view);
+    if (in.ok()) {
+      mono_slot = static_cast<int>(inputs.size());
+      inputs.push_back(std::move(in).value());
+    } else {
+      r.warnings.push_back("mono image: " + in.error().message);
+      mono_image = nullptr;
+    }
+  }
+  bool stereo_ok = stereo_here;
+  if (stereo_here) {
+    const core::CameraModel lc = m.rig.camera(m.rig.stereo.left).model();
+    if (left_raw->cols != lc.width() || left_raw->rows != lc.height() ||
+        right_raw->size() != left_raw->size() || left_raw->type() != CV_8UC3 ||
+        right_raw->type() != CV_8UC3) {
+      r.warnings.push_back("stereo images: not two " + std::to_string(lc.width()) + "x" +
+                           std::to_string(lc.height()) + " BGR images as the rig says");
+      stereo_ok = false;
+    } else {
+      m.rectifier->rectify(*left_raw, *right_raw, left, right);
+      auto in = make_detector_input(left, m.stereo_view);
+      if (in.ok()) {
+        stereo_slot = static_cast<int>(inputs.size());
+        inputs.push_back(std::move(in).value());
+      } else {
+        r.warnings.push_back("stereo left image: " + in.error().message);
+        stereo_ok = false;
+      }
+    }
+  }
+  r.timing.prepare = ms_since(t_prep);
+
+  // The stereo thread starts on the disparity now and waits for its boxes afterwards.
+  std::promise<std::vector<detect::Detection>> stereo_boxes;
+  std::shared_future<std::vector<detect::Detection>> stereo_boxes_future =
+      stereo_boxes.get_future().share();
+  std::future<StereoOutput> stereo_task;
+  if (stereo_ok) {
+    const auto launch = m.options.threads >= 2 ? std::launch::async : std::launch::deferred;
+    stereo_task = std::async(launch, [&m, &left, &right, stereo_boxes_future] {
+      return m.run_stereo(left, right, stereo_boxes_future);
+    });
+  }
+
+  // Detect: both images in one call (one batch when their sizes match).
+  const auto t_det = Clock::now();
+  std::vector<core::Result<std::vector<detect::Detection>>> dets;
+  auto run_detector = [&](const std::vector<cv::Mat>& images) {
+    if (m.stages.detect) return m.stages.detect(images);
+    return m.detector->detect(images);
+  };
+  try {
+    if (m.options.detect.batch || inputs.size() < 2) {
+      dets = run_detector(inputs);
+    } else {
+      for (const cv::Mat& img : inputs) dets.push_back(std::move(run_detector({img}).at(0)));
+    }
+  } catch (const std::exception& e) {
+    dets.clear();
+    r.warnings.push_back(std::string("detector: ") + e.what());
+  }
+  r.timing.detect = ms_since(t_det);
+  auto detections_of = [&](int slot, const char* what) {
+    std::vector<detect::Detection> out;
+    if (slot < 0) return out;
+    if (slot >= static_cast<int>(dets.size())) return out;
+    if (!dets[slot].ok()) {
+      r.warnings.push_back(std::string(what) + " detector: " + dets[slot].error().message);
+      return out;
+    }
+    return dets[slot].value();
+  };
+  std::vector<detect::Detection> stereo_dets = detections_of(stereo_slot, "stereo");
+  r.stereo_detections = static_cast<int>(stereo_dets.size());
+  stereo_boxes.set_value(stereo_dets);
+  const std::vector<detect::Detection> mono_dets = detections_of(mono_slot, "mono");
+  r.mono_detections = static_cast<int>(mono_dets.size());
+
+  // Mono: keypoints on the full-resolution image, then PnP.
+  if (mono_image != nullptr && !mono_dets.empty()) {
+    std::vector<core::Box> boxes;
+    std::vector<const detect::Detection*> used;
+    for (const detect::Detection& d : mono_dets) {
+      const core::Box b = m.mono_view.to_source(d.box);
+      if (b.height() < m.options.mono.min_box_height_px) continue;
+      boxes.push_back(b);
+      used.push_back(&d);
+    }
+    const auto t_kp = Clock::now();
+    std::vector<core::Result<keypoints::ConeKeypoints>> kps;
+    if (!boxes.empty()) {
+      try {
+        kps = m.stages.keypoints ? m.stages.keypoints(*mono_image, boxes)
+                                 : m.keypoint_net->detect(*mono_image, boxes);
+      } catch (const std::exception& e) {
+        r.warnings.push_back(std::string("keypoints: ") + e.what());
+      }
+    }
+    r.timing.keypoints = ms_since(t_kp);
+    const auto t_pnp = Clock::now();
+    for (std::size_t i = 0; i < kps.size() && i < boxes.size(); ++i) {
+      if (!kps[i].ok()) continue;
+      mono::ConeObservation obs;
+      obs.cone_class = used[i]->cone_class;
+      for (int k = 0; k < core::kNumKeypoints; ++k) obs.keypoints[k] = kps[i]->points[k];
+      const auto est = m.pnp->localize(obs);
+      if (!est.ok()) continue;
+      if (est->reprojection_error_px > m.options.mono.max_reprojection_px) continue;
+      if (m.options.mono.reject_implausible && (est->tilted || est->below_ground)) continue;
+      const double range = est->p_cone_in_camera.norm();
+      if (range > m.options.mono.max_range_m) continue;
+      ConeMeasurement cm;
+      cm.cone_class = obs.cone_class;
+      cm.p_cone_in_vehicle = est->p_cone_in_vehicle;
+      cm.covariance_vehicle = est->covariance_vehicle;
+      cm.confidence = used[i]->score;
+      cm.range_m = range;
+      cm.box = boxes[i];
+      cm.keypoints.assign(kps[i]->points.begin(), kps[i]->points.end());
+      r.mono.push_back(std::move(cm));
+    }
+    r.timing.pnp = ms_since(t_pnp);
+  }
+
+  if (stereo_task.valid()) {
+    try {
+      StereoOutput s = stereo_task.get();
+      r.stereo = std::move(s.cones);
+      r.timing.disparity = s.disparity_ms;
+      r.timing.cluster = s.cluster_ms;
+      for (auto& w : s.warnings) r.warnings.push_back(std::move(w));
+    } catch (const std::exception& e) {
+      r.warnings.push_back(std::string("stereo: ") + e.what());
+    }
+  }
+
+  const auto t_merge = Clock::now();
+  r.landmarks = merge_measurements(r.mono, r.stereo, m.options.merge);
+  r.timing.merge = ms_since(t_merge);
+  r.timing.total = ms_since(t_start);
+  return r;
+}
+
+const TimeStatistics& Pipeline::time_statistics() const { return impl_->time->statistics(); }
+const std::vector<std::string>& Pipeline::notes() const { return impl_->notes; }
+bool Pipeline::mono_enabled() const { return impl_->mono_on; }
+bool Pipeline::stereo_enabled() const { return impl_->stereo_on; }
+const DetectorView& Pipeline::mono_view() const { return impl_->mono_view; }
+const DetectorView& Pipeline::stereo_view() const { return impl_->stereo_view; }
+const PipelineOptions& Pipeline::options() const { return impl_->options; }
+
+}  // namespace conesight::pipeline
