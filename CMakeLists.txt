@@ -57,6 +57,7 @@ add_subdirectory(src/keypoints)
 add_subdirectory(src/detect)
 add_subdirectory(src/eval)
 add_subdirectory(src/train)
+add_subdirectory(src/pipeline)
 add_subdirectory(apps/conesight)
 
 if(CONESIGHT_ENABLE_TESTS)
