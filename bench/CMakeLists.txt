@@ -16,3 +16,7 @@ target_compile_definitions(detector_benchmark PRIVATE
 add_executable(sim_vs_real_picture ${CMAKE_CURRENT_SOURCE_DIR}/sim_vs_real_picture.cpp)
 target_link_libraries(sim_vs_real_picture PRIVATE conesight::core conesight::sim
   conesight_warnings)
+
+# The keypoint benchmark uses only the public keypoint API.
+target_link_libraries(keypoint_benchmark PRIVATE conesight::keypoints)
+target_compile_definitions(keypoint_benchmark PRIVATE CONESIGHT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -3,7 +3,7 @@ if(NOT APP_SOURCES)
   return()
 endif()
 add_executable(conesight ${APP_SOURCES})
-target_link_libraries(conesight PRIVATE conesight::core conesight::sim conesight::io conesight::eval conesight::detect
+target_link_libraries(conesight PRIVATE conesight::core conesight::sim conesight::io conesight::eval conesight::detect conesight::keypoints
   conesight::train CLI11::CLI11 nlohmann_json::nlohmann_json conesight_warnings conesight_sanitizers ${CONESIGHT_MALLOC})
 if(CONESIGHT_ENABLE_TESTS)
   add_test(NAME cli.help COMMAND conesight --help)

@@ -24,6 +24,10 @@ void add_eval_command(CLI::App& app);
 void add_anchors_command(CLI::App& app);
 /// `conesight train detector ...`: trains the cone detector.
 void add_train_command(CLI::App& app);
+/// `conesight train keypoints ...` (added to the train command).
+void add_train_keypoints_command(CLI::App& train);
+/// `conesight eval keypoints ...` (added to the eval command).
+void add_eval_keypoints_command(CLI::App& eval);
 /// `conesight eval detector ...` (added to the eval command).
 void add_eval_detector_command(CLI::App& eval);
 /// `conesight export detector ...`: a .pt detector as Darknet .cfg/.weights for OpenCV DNN.

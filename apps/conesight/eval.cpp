@@ -112,6 +112,7 @@ void add_eval_command(CLI::App& app) {
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });
   add_eval_detector_command(*ev);
+  add_eval_keypoints_command(*ev);
 }
 
 }  // namespace conesight::cli

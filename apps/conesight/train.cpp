@@ -87,6 +87,7 @@ void add_train_command(CLI::App& app) {
   det->add_flag("--no-augment", f->no_augment, "Train without augmentation");
   det->add_flag("-q,--quiet", f->quiet, "Only the final line");
   det->callback([f] { run_train_detector(*f); });
+  add_train_keypoints_command(*tr);
 }
 
 }  // namespace conesight::cli

@@ -28,9 +28,7 @@ std::string AugmentOptions::validate() const {
   return {};
 }
 
-namespace {
-
-void photometric(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
+void augment_photometric(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
   cv::Mat hsv;
   cv::cvtColor(img, hsv, cv::COLOR_BGR2HSV);
   const int dh = static_cast<int>(std::lround(rng.uniform(-o.hue_shift_deg, o.hue_shift_deg) / 2));
@@ -63,6 +61,8 @@ void photometric(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
     img = cv::imdecode(buf, cv::IMREAD_COLOR);
   }
 }
+
+namespace {
 
 void occlude(cv::Mat& img, const std::vector<io::YoloBox>& boxes, core::Rng& rng) {
   if (boxes.empty()) return;
@@ -144,7 +144,7 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
   }
   if (flip) cv::flip(out.image, out.image, 1);
   if (o.enabled) {
-    photometric(out.image, o, rng);
+    augment_photometric(out.image, o, rng);
     if (rng.bernoulli(o.occlusion_probability)) occlude(out.image, out.boxes, rng);
   }
   return out;

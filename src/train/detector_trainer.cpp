@@ -14,6 +14,7 @@
 #include "conesight/train/detector_training.h"
 #include "detect/yolo_net.h"
 #include "detector_loss.h"
+#include "training_util.h"
 
 namespace conesight::train {
 
@@ -78,24 +79,12 @@ Data open_all(const std::vector<fs::path>& dirs, std::vector<detect::BoxSize>* s
   return d;
 }
 
-std::string fmt(double v, int precision = 4) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(precision) << v;
-  return s.str();
-}
-
-std::string duration(double s) {
-  const int m = static_cast<int>(s / 60);
-  return m >= 60 ? std::to_string(m / 60) + "h" + std::to_string(m % 60) + "m"
-                 : std::to_string(m) + "m" + std::to_string(static_cast<int>(s) % 60) + "s";
-}
+using internal::duration;
+using internal::fmt;
+using internal::set_lr;
 
 double learning_rate_at(const DetectorTrainOptions& o, int step, int total) {
-  if (step < o.warmup_steps) return o.learning_rate * (step + 1) / (o.warmup_steps + 1);
-  const double t = total > o.warmup_steps
-                       ? static_cast<double>(step - o.warmup_steps) / (total - o.warmup_steps)
-                       : 1.0;
-  return o.learning_rate * (0.05 + 0.95 * 0.5 * (1 + std::cos(M_PI * std::min(1.0, t))));
+  return internal::learning_rate_at(o.learning_rate, o.warmup_steps, step, total);
 }
 
 std::unique_ptr<torch::optim::Optimizer> make_optimizer(const DetectorTrainOptions& o,
@@ -109,10 +98,6 @@ std::unique_ptr<torch::optim::Optimizer> make_optimizer(const DetectorTrainOptio
   }
   return std::make_unique<torch::optim::Adam>(
       net->parameters(), torch::optim::AdamOptions(o.learning_rate).weight_decay(o.weight_decay));
-}
-
-void set_lr(torch::optim::Optimizer& opt, double lr) {
-  for (auto& g : opt.param_groups()) g.options().set_lr(lr);
 }
 
 nlohmann::json record_json(const EpochRecord& r) {
@@ -143,20 +128,16 @@ EpochRecord record_from_json(const nlohmann::json& j) {
 }
 
 void write_csv(const fs::path& path, const std::vector<EpochRecord>& rows) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    out << "epoch,step,seconds,lr,loss,loss_xy,loss_wh,loss_cls,loss_fg,loss_bg,val_map50,"
-           "val_precision,val_recall\n";
-    for (const auto& r : rows) {
-      out << r.epoch << ',' << r.step << ',' << fmt(r.seconds, 1) << ',' << r.learning_rate << ','
-          << fmt(r.loss, 5) << ',' << fmt(r.loss_xy, 5) << ',' << fmt(r.loss_wh, 5) << ','
-          << fmt(r.loss_cls, 5) << ',' << fmt(r.loss_fg, 5) << ',' << fmt(r.loss_bg, 6) << ','
-          << fmt(r.val_map50) << ',' << fmt(r.val_precision) << ',' << fmt(r.val_recall) << '\n';
-    }
-    if (!out) throw std::runtime_error(path.string() + ": cannot write");
+  std::ostringstream out;
+  out << "epoch,step,seconds,lr,loss,loss_xy,loss_wh,loss_cls,loss_fg,loss_bg,val_map50,"
+         "val_precision,val_recall\n";
+  for (const auto& r : rows) {
+    out << r.epoch << ',' << r.step << ',' << fmt(r.seconds, 1) << ',' << r.learning_rate << ','
+        << fmt(r.loss, 5) << ',' << fmt(r.loss_xy, 5) << ',' << fmt(r.loss_wh, 5) << ','
+        << fmt(r.loss_cls, 5) << ',' << fmt(r.loss_fg, 5) << ',' << fmt(r.loss_bg, 6) << ','
+        << fmt(r.val_map50) << ',' << fmt(r.val_precision) << ',' << fmt(r.val_recall) << '\n';
   }
-  fs::rename(tmp, path);
+  internal::write_text_atomic(path, out.str());
 }
 
 struct Checkpoint {
@@ -167,27 +148,20 @@ struct Checkpoint {
 
 void save_checkpoint(const fs::path& out, YoloNet& net, torch::optim::Optimizer& opt,
                      const Checkpoint& c, const nlohmann::json& meta) {
-  const fs::path tmp = out / "checkpoint.tmp", dst = out / "checkpoint";
-  fs::remove_all(tmp);
-  fs::create_directories(tmp);
-  detect::internal::save_model(net, meta, tmp / "model.pt");
-  torch::serialize::OutputArchive oa;
-  opt.save(oa);
-  oa.save_to((tmp / "optimizer.pt").string());
-  nlohmann::json recs = nlohmann::json::array();
-  for (const auto& r : c.records) recs.push_back(record_json(r));
-  std::ofstream(tmp / "state.json") << nlohmann::json{
-      {"epoch", c.epoch},
-      {"step_in_epoch", c.step_in_epoch},
-      {"global_step", c.global_step},
-      {"seconds", c.seconds},
-      {"records", recs}}.dump(2);
-  const fs::path old = out / "checkpoint.old";
-  fs::remove_all(old);
-  std::error_code ec;
-  fs::rename(dst, old, ec);  // absent on the first checkpoint
-  fs::rename(tmp, dst);
-  fs::remove_all(old);
+  internal::write_checkpoint_dir(out, [&](const fs::path& dir) {
+    detect::internal::save_model(net, meta, dir / "model.pt");
+    torch::serialize::OutputArchive oa;
+    opt.save(oa);
+    oa.save_to((dir / "optimizer.pt").string());
+    nlohmann::json recs = nlohmann::json::array();
+    for (const auto& r : c.records) recs.push_back(record_json(r));
+    std::ofstream(dir / "state.json") << nlohmann::json{
+        {"epoch", c.epoch},
+        {"step_in_epoch", c.step_in_epoch},
+        {"global_step", c.global_step},
+        {"seconds", c.seconds},
+        {"records", recs}}.dump(2);
+  });
 }
 
 /// Runs the network over a dataset and scores it.
@@ -461,30 +435,10 @@ TrainResult train_detector(const DetectorTrainOptions& o,
   return result;
 }
 
-namespace {
-
-template <typename T>
-T scalar(const YAML::Node& n, const std::string& file, const std::string& key) {
-  try {
-    return n.as<T>();
-  } catch (const YAML::Exception&) {
-    throw core::ConfigError(file, key, "wrong type");
-  }
-}
-
-}  // namespace
-
 void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
+  using internal::yaml_scalar;
   const std::string f = file.string();
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(f);
-  } catch (const YAML::BadFile&) {
-    throw core::ConfigError(f, "", "cannot read the file");
-  } catch (const YAML::Exception& e) {
-    throw core::ConfigError(f, "", std::string("not valid YAML: ") + e.what());
-  }
-  if (!root.IsMap()) throw core::ConfigError(f, "", "must be a mapping of keys");
+  const YAML::Node root = internal::load_yaml_mapping(f);
   for (const auto& kv : root) {
     const std::string key = kv.first.as<std::string>();
     const YAML::Node& v = kv.second;
@@ -492,7 +446,8 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       if (!v.IsMap()) throw core::ConfigError(f, key, "must be a mapping");
       if (v["preset"]) {
         try {
-          o.network = detect::network_preset(scalar<std::string>(v["preset"], f, "network.preset"));
+          o.network =
+              detect::network_preset(yaml_scalar<std::string>(v["preset"], f, "network.preset"));
         } catch (const std::invalid_argument& e) {
           throw core::ConfigError(f, "network.preset", e.what());
         }
@@ -501,23 +456,24 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
         const std::string k = nk.first.as<std::string>(), full = "network." + k;
         if (k == "preset") continue;
         if (k == "stem_channels")
-          o.network.stem_channels = scalar<int>(nk.second, f, full);
+          o.network.stem_channels = yaml_scalar<int>(nk.second, f, full);
         else if (k == "stem_stride")
-          o.network.stem_stride = scalar<int>(nk.second, f, full);
+          o.network.stem_stride = yaml_scalar<int>(nk.second, f, full);
         else if (k == "neck_convs")
-          o.network.neck_convs = scalar<int>(nk.second, f, full);
+          o.network.neck_convs = yaml_scalar<int>(nk.second, f, full);
         else if (k == "stages") {
           o.network.stages.clear();
           for (const auto& s : nk.second) {
             if (!s.IsSequence() || s.size() != 2) {
               throw core::ConfigError(f, full, "each stage is [channels, blocks]");
             }
-            o.network.stages.push_back({scalar<int>(s[0], f, full), scalar<int>(s[1], f, full)});
+            o.network.stages.push_back(
+                {yaml_scalar<int>(s[0], f, full), yaml_scalar<int>(s[1], f, full)});
           }
         } else if (k == "input_width")
-          o.network.input_width = scalar<int>(nk.second, f, full);
+          o.network.input_width = yaml_scalar<int>(nk.second, f, full);
         else if (k == "input_height")
-          o.network.input_height = scalar<int>(nk.second, f, full);
+          o.network.input_height = yaml_scalar<int>(nk.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }
@@ -527,7 +483,7 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
     } else if (key == "loss") {
       for (const auto& lk : v) {
         const std::string k = lk.first.as<std::string>(), full = "loss." + k;
-        const double x = scalar<double>(lk.second, f, full);
+        const double x = yaml_scalar<double>(lk.second, f, full);
         if (!(x >= 0)) throw core::ConfigError(f, full, "must be >= 0");
         if (k == "cls")
           o.gains.cls = x;
@@ -549,29 +505,29 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
         const std::string k = ak.first.as<std::string>(), full = "augment." + k;
         auto& a = o.augment;
         if (k == "enabled")
-          a.enabled = scalar<bool>(ak.second, f, full);
+          a.enabled = yaml_scalar<bool>(ak.second, f, full);
         else if (k == "scale_min")
-          a.scale_min = scalar<double>(ak.second, f, full);
+          a.scale_min = yaml_scalar<double>(ak.second, f, full);
         else if (k == "scale_max")
-          a.scale_max = scalar<double>(ak.second, f, full);
+          a.scale_max = yaml_scalar<double>(ak.second, f, full);
         else if (k == "aspect")
-          a.aspect = scalar<double>(ak.second, f, full);
+          a.aspect = yaml_scalar<double>(ak.second, f, full);
         else if (k == "flip_probability")
-          a.flip_probability = scalar<double>(ak.second, f, full);
+          a.flip_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "hue_shift_deg")
-          a.hue_shift_deg = scalar<double>(ak.second, f, full);
+          a.hue_shift_deg = yaml_scalar<double>(ak.second, f, full);
         else if (k == "saturation")
-          a.saturation = scalar<double>(ak.second, f, full);
+          a.saturation = yaml_scalar<double>(ak.second, f, full);
         else if (k == "value")
-          a.value = scalar<double>(ak.second, f, full);
+          a.value = yaml_scalar<double>(ak.second, f, full);
         else if (k == "blur_probability")
-          a.blur_probability = scalar<double>(ak.second, f, full);
+          a.blur_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "noise_probability")
-          a.noise_probability = scalar<double>(ak.second, f, full);
+          a.noise_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "jpeg_probability")
-          a.jpeg_probability = scalar<double>(ak.second, f, full);
+          a.jpeg_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "occlusion_probability")
-          a.occlusion_probability = scalar<double>(ak.second, f, full);
+          a.occlusion_probability = yaml_scalar<double>(ak.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }
@@ -579,32 +535,32 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
         throw core::ConfigError(f, "augment", why);
       }
     } else if (key == "optimizer") {
-      o.optimizer = scalar<std::string>(v, f, key);
+      o.optimizer = yaml_scalar<std::string>(v, f, key);
       if (o.optimizer != "adam" && o.optimizer != "sgd") {
         throw core::ConfigError(f, key, "must be 'adam' or 'sgd'");
       }
     } else if (key == "learning_rate")
-      o.learning_rate = scalar<double>(v, f, key);
+      o.learning_rate = yaml_scalar<double>(v, f, key);
     else if (key == "weight_decay")
-      o.weight_decay = scalar<double>(v, f, key);
+      o.weight_decay = yaml_scalar<double>(v, f, key);
     else if (key == "warmup_steps")
-      o.warmup_steps = scalar<int>(v, f, key);
+      o.warmup_steps = yaml_scalar<int>(v, f, key);
     else if (key == "epochs")
-      o.epochs = scalar<int>(v, f, key);
+      o.epochs = yaml_scalar<int>(v, f, key);
     else if (key == "batch_size")
-      o.batch_size = scalar<int>(v, f, key);
+      o.batch_size = yaml_scalar<int>(v, f, key);
     else if (key == "checkpoint_every")
-      o.checkpoint_every = scalar<int>(v, f, key);
+      o.checkpoint_every = yaml_scalar<int>(v, f, key);
     else if (key == "log_every")
-      o.log_every = scalar<int>(v, f, key);
+      o.log_every = yaml_scalar<int>(v, f, key);
     else if (key == "seed")
-      o.seed = scalar<std::uint64_t>(v, f, key);
+      o.seed = yaml_scalar<std::uint64_t>(v, f, key);
     else if (key == "threads")
-      o.threads = scalar<int>(v, f, key);
+      o.threads = yaml_scalar<int>(v, f, key);
     else if (key == "anchors_from_data")
-      o.anchors_from_data = scalar<bool>(v, f, key);
+      o.anchors_from_data = yaml_scalar<bool>(v, f, key);
     else if (key == "val_min_height_px")
-      o.val_min_height_px = scalar<double>(v, f, key);
+      o.val_min_height_px = yaml_scalar<double>(v, f, key);
     else
       throw core::ConfigError(f, key, "unknown key");
   }

@@ -8,12 +8,9 @@
 
 #include <torch/torch.h>
 
-namespace conesight::train::internal {
+#include "conesight/train/keypoint_training.h"
 
-struct KeypointLossGains {
-  double horz = 0.055;  // the paper's
-  double vert = 0.038;
-};
+namespace conesight::train::internal {
 
 struct KeypointLossTerms {
   torch::Tensor total, coord, horz, vert;  // scalars, means over the batch

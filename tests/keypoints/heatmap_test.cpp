@@ -63,5 +63,21 @@ TEST(CropWindow, CutCropSamplesTheMappedPixels) {
   EXPECT_EQ(edge.at<cv::Vec3b>(2, 2)[1], 127);
 }
 
+TEST(CropWindow, CutCropAveragesWhenItShrinks) {
+  // A one-pixel checkerboard shrunk 4x must come out as its mean grey; point sampling would
+  // return black or white pixels (aliasing, which a network trained on averaged crops never saw).
+  cv::Mat img(240, 240, CV_8UC3);
+  for (int r = 0; r < img.rows; ++r) {
+    for (int c = 0; c < img.cols; ++c) {
+      const uchar v = (r + c) % 2 ? 255 : 0;
+      img.at<cv::Vec3b>(r, c) = {v, v, v};
+    }
+  }
+  const cv::Mat crop = cut_crop(img, crop_window({39.5, 39.5, 199.5, 199.5}, 0, 40, 40), 40, 40);
+  for (int r = 2; r < 38; r += 5) {
+    for (int c = 2; c < 38; c += 5) EXPECT_NEAR(crop.at<cv::Vec3b>(r, c)[0], 127.5, 8) << r << c;
+  }
+}
+
 }  // namespace
 }  // namespace conesight::keypoints

@@ -46,4 +46,9 @@ struct AugmentedSample {
 AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes, int out_width,
                         int out_height, const AugmentOptions& options, core::Rng& rng);
 
+/// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
+/// saturation, value, blur, noise and JPEG as `options` say (geometry and occlusion are not
+/// touched). Used for keypoint crops, whose geometry has its own jitter.
+void augment_photometric(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
+
 }  // namespace conesight::train

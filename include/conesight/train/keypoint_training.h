@@ -1,0 +1,101 @@
+#pragma once
+/// @file
+/// Training the cone keypoint network (paper V-C): soft-argmax coordinates against the
+/// labelled points (MSE, as in the paper) plus the geometric terms that keep the points on
+/// the cone's straight edges, Adam, crop jitter like the detector's boxes, checkpoints with
+/// resume, a CSV log with the validation error of every epoch. Deterministic for a fixed seed
+/// and thread count.
+///
+/// Output directory: `model.pt`, `checkpoint/` (for --resume), `log.csv` (one row per epoch),
+/// `options.json` (the resolved options).
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "conesight/keypoints/keypoint_detector.h"
+#include "conesight/train/augment.h"
+
+namespace conesight::train {
+
+/// Gains of the loss: coordinate MSE (on points in fractions of the input) + horz * (2 -
+/// V12.V34 - V34.V56) + vert * (4 - V01.V13 - V13.V35 - V02.V24 - V24.V46). Defaults: the
+/// paper's.
+struct KeypointLossGains {
+  double horz = 0.055;
+  double vert = 0.038;
+};
+
+/// Augmentation of keypoint crops.
+struct KeypointAugmentOptions {
+  bool enabled = true;
+  /// Each crop edge moves independently by a uniform amount in [-shrink, +grow] x the crop's
+  /// size: the spread of a detector's box edges around the cone (median IoU ~0.84, i.e. edges
+  /// off by ~5 % of the size), and the framing of hand-cut crops. With the export's margin of
+  /// 0.2 of the box the cone keeps 0.09..0.37 of its size as margin.
+  double crop_shrink = 0.08;
+  double crop_grow = 0.12;
+  double flip_probability = 0.5;  ///< mirror left-right (left and right keypoints swap)
+  /// Colour-safe photometry (hue, saturation, value, blur, noise, JPEG); its geometric and
+  /// occlusion fields are not used.
+  AugmentOptions photometric;
+  /// Empty when valid, otherwise what is wrong.
+  std::string validate() const;
+};
+
+struct KeypointTrainOptions {
+  std::vector<std::filesystem::path> train_data;  ///< keypoint datasets (CSV or Label Studio)
+  std::vector<std::filesystem::path> val_data;    ///< optional; error per epoch when given
+  std::filesystem::path out;                      ///< output directory
+  keypoints::KeypointNetworkConfig network;
+  std::filesystem::path init_model;  ///< initial weights (fine-tuning), same architecture
+  double learning_rate = 2e-3;       ///< peak; linear warm-up, then cosine to 5 % of it
+  double weight_decay = 0;
+  int warmup_steps = 100;
+  int epochs = 20;
+  int batch_size = 32;
+  int checkpoint_every = 200;  ///< steps
+  int log_every = 50;          ///< steps between progress lines
+  std::uint64_t seed = 1;
+  int threads = 2;
+  bool resume = false;       ///< continue from out/checkpoint
+  int stop_after_steps = 0;  ///< stop with a checkpoint after this many steps; 0 = all epochs
+  /// Crops larger than this many times the input are shrunk once at load (memory).
+  double max_cached_scale = 2.0;
+  KeypointLossGains gains;
+  KeypointAugmentOptions augment;
+  /// Empty when valid, otherwise what is wrong.
+  std::string validate() const;
+};
+
+/// One epoch (a row of log.csv).
+struct KeypointEpochRecord {
+  int epoch = 0, step = 0;
+  double seconds = 0, learning_rate = 0;
+  double loss = 0, loss_coord = 0, loss_horz = 0, loss_vert = 0;
+  double val_mean_error_norm = -1;  ///< mean point error / crop height; -1 without validation
+  double val_pck05 = -1;            ///< fraction within 5 % of the crop height
+};
+
+struct KeypointTrainResult {
+  std::filesystem::path model;  ///< out/model.pt (empty when stopped early)
+  std::vector<KeypointEpochRecord> epochs;
+  int steps = 0;
+  double seconds = 0;
+};
+
+/// Trains. `log` receives progress lines. Throws std::invalid_argument for invalid options,
+/// std::runtime_error naming the file for unreadable datasets or a checkpoint that does not
+/// exist. Crops that fail to load are skipped with a message.
+KeypointTrainResult train_keypoints(const KeypointTrainOptions& options,
+                                    const std::function<void(const std::string&)>& log);
+
+/// Reads a YAML configuration over `options` (keys as in KeypointTrainOptions; `network:
+/// {preset, input_width, input_height, stem_channels, stage_channels, blocks_per_stage,
+/// heatmap_stride}`, `loss: {horz, vert}`, `augment: {enabled, crop_shrink, crop_grow,
+/// flip_probability, hue_shift_deg, saturation, value, blur_probability, noise_probability,
+/// jpeg_probability}`). Throws core::ConfigError with file, key and reason.
+void load_keypoint_train_config(const std::filesystem::path& file, KeypointTrainOptions& options);
+
+}  // namespace conesight::train

@@ -1,0 +1,151 @@
+// The keypoint detector: crops around boxes, one batched forward pass, soft-argmax in C++.
+#include "conesight/keypoints/keypoint_detector.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "conesight/keypoints/heatmap.h"
+#include "keypoint_net.h"
+
+namespace conesight::keypoints {
+
+struct KeypointDetector::Impl {
+  internal::LoadedKeypointModel model;
+  KeypointOptions options;
+};
+
+KeypointDetector::KeypointDetector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+KeypointDetector::KeypointDetector(KeypointDetector&&) noexcept = default;
+KeypointDetector& KeypointDetector::operator=(KeypointDetector&&) noexcept = default;
+KeypointDetector::~KeypointDetector() = default;
+
+KeypointDetector KeypointDetector::load(const std::filesystem::path& model,
+                                        KeypointOptions options) {
+  if (std::string why = options.validate(); !why.empty()) {
+    throw std::invalid_argument("keypoint options: " + why);
+  }
+  auto impl = std::make_unique<Impl>();
+  impl->model = internal::load_keypoint_model(model);
+  impl->model.net->fuse();
+  impl->options = options;
+  // libtorch's thread pool is process-wide; only touch it when asked.
+  if (options.threads > 0) torch::set_num_threads(options.threads);
+  return KeypointDetector(std::move(impl));
+}
+
+const KeypointNetworkConfig& KeypointDetector::config() const { return impl_->model.net->config; }
+const KeypointOptions& KeypointDetector::options() const { return impl_->options; }
+
+std::optional<std::array<core::Vec2, core::kNumKeypoints>> KeypointDetector::mean_layout() const {
+  const nlohmann::json& m = impl_->model.metadata;
+  if (!m.contains("mean_layout") || !m["mean_layout"].is_array() ||
+      m["mean_layout"].size() != core::kNumKeypoints) {
+    return std::nullopt;
+  }
+  std::array<core::Vec2, core::kNumKeypoints> out;
+  for (int k = 0; k < core::kNumKeypoints; ++k) {
+    out[k] = {m["mean_layout"][k].at(0).get<double>(), m["mean_layout"][k].at(1).get<double>()};
+  }
+  return out;
+}
+
+namespace {
+
+// Heatmaps [B, 7, h, w] -> keypoints in network-input pixels.
+std::vector<ConeKeypoints> decode(const torch::Tensor& heatmaps, double stride) {
+  const torch::Tensor hm = heatmaps.contiguous();
+  const int b = static_cast<int>(hm.size(0)), h = static_cast<int>(hm.size(2)),
+            w = static_cast<int>(hm.size(3));
+  const float* data = hm.data_ptr<float>();
+  std::vector<ConeKeypoints> out(b);
+  for (int i = 0; i < b; ++i) {
+    for (int k = 0; k < core::kNumKeypoints; ++k) {
+      const HeatmapPoint p = soft_argmax(
+          data + (static_cast<std::size_t>(i) * core::kNumKeypoints + k) * h * w, h, w, stride);
+      out[i].points[k] = p.pixel;
+      out[i].spread_px[k] = p.spread_px;
+    }
+  }
+  return out;
+}
+
+std::vector<ConeKeypoints> run(internal::KeypointNet& net, const std::vector<cv::Mat>& crops) {
+  if (crops.empty()) return {};
+  c10::InferenceMode guard;
+  const auto& c = net->config;
+  const torch::Tensor x = internal::crops_to_tensor(crops, c.input_width, c.input_height);
+  return decode(net->forward(x), c.heatmap_stride);
+}
+
+}  // namespace
+
+std::vector<ConeKeypoints> KeypointDetector::detect_crops(const std::vector<cv::Mat>& crops) const {
+  std::vector<ConeKeypoints> out = run(impl_->model.net, crops);
+  const auto& c = config();
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    CropWindow win;
+    win.scale = {static_cast<double>(c.input_width) / crops[i].cols,
+                 static_cast<double>(c.input_height) / crops[i].rows};
+    const double s = std::sqrt(win.scale.x() * win.scale.y());
+    for (int k = 0; k < core::kNumKeypoints; ++k) {
+      out[i].points[k] = win.to_image(out[i].points[k]);
+      out[i].spread_px[k] /= s;
+    }
+  }
+  return out;
+}
+
+std::vector<core::Result<ConeKeypoints>> KeypointDetector::detect(
+    const cv::Mat& image, const std::vector<core::Box>& boxes) const {
+  std::vector<core::Result<ConeKeypoints>> out;
+  out.reserve(boxes.size());
+  if (image.empty() || image.type() != CV_8UC3) {
+    for (std::size_t i = 0; i < boxes.size(); ++i) {
+      out.emplace_back(core::fail("keypoints: the image is empty or not BGR 8-bit"));
+    }
+    return out;
+  }
+  const auto& c = config();
+  std::vector<cv::Mat> crops;
+  std::vector<CropWindow> windows;
+  std::vector<int> index(boxes.size(), -1);
+  for (std::size_t i = 0; i < boxes.size(); ++i) {
+    const core::Box& b = boxes[i];
+    const bool finite = std::isfinite(b.x_min) && std::isfinite(b.x_max) &&
+                        std::isfinite(b.y_min) && std::isfinite(b.y_max);
+    if (!finite || !(b.width() > 0 && b.height() > 0)) continue;
+    if (b.x_max < -0.5 || b.y_max < -0.5 || b.x_min > image.cols - 0.5 ||
+        b.y_min > image.rows - 0.5) {
+      continue;
+    }
+    windows.push_back(crop_window(b, impl_->options.margin, c.input_width, c.input_height));
+    crops.push_back(cut_crop(image, windows.back(), c.input_width, c.input_height));
+    index[i] = static_cast<int>(crops.size()) - 1;
+  }
+  const std::vector<ConeKeypoints> found = run(impl_->model.net, crops);
+  for (std::size_t i = 0; i < boxes.size(); ++i) {
+    if (index[i] < 0) {
+      out.emplace_back(core::fail("keypoints: box " + std::to_string(i) +
+                                  " has no positive size or lies outside the image"));
+      continue;
+    }
+    ConeKeypoints k = found[index[i]];
+    const CropWindow& w = windows[index[i]];
+    const double s = std::sqrt(w.scale.x() * w.scale.y());
+    for (int j = 0; j < core::kNumKeypoints; ++j) {
+      k.points[j] = w.to_image(k.points[j]);
+      k.spread_px[j] /= s;
+    }
+    out.emplace_back(std::move(k));
+  }
+  return out;
+}
+
+void write_untrained_keypoint_model(const KeypointNetworkConfig& config, std::uint64_t seed,
+                                    const std::filesystem::path& path) {
+  torch::manual_seed(seed);
+  internal::KeypointNet net(config);
+  internal::save_keypoint_model(net, {{"trained", false}}, path);
+}
+
+}  // namespace conesight::keypoints

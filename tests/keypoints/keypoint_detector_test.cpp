@@ -1,0 +1,122 @@
+// Scope: keypoints — the network configuration (validation, cost), model files (round trip,
+// wrong files named), and the detector's crop/batch/mapping behaviour with an untrained
+// network (points come back inside each box's crop window, bad boxes fail one by one).
+#include "conesight/keypoints/keypoint_detector.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "conesight/keypoints/heatmap.h"
+
+namespace conesight::keypoints {
+namespace {
+
+namespace fs = std::filesystem;
+
+fs::path scratch(const std::string& name) {
+  const fs::path p =
+      fs::temp_directory_path() / ("conesight_keypoints_test_" + std::to_string(getpid())) / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+TEST(KeypointNetworkConfig, ValidatesAndCountsItsCost) {
+  KeypointNetworkConfig c;
+  EXPECT_EQ(c.validate(), "");
+  EXPECT_EQ(c.max_stride(), 8);
+  // The budget: 20 crops in 5 ms on 2 threads at ~150-200 GFLOP/s is ~40 MFLOP a crop.
+  EXPECT_GT(c.mflops(), 10);
+  EXPECT_LT(c.mflops(), 40);
+  // A 3x3 conv 3 -> 16 at 32x32 is 0.88 MFLOP: the stem alone of a stem-only count.
+  KeypointNetworkConfig wide = c;
+  wide.stem_channels *= 2;
+  EXPECT_GT(wide.mflops(), c.mflops());
+  KeypointNetworkConfig bad = c;
+  bad.input_width = 60;  // not a multiple of 8
+  EXPECT_NE(bad.validate().find("multiples of the network's stride 8"), std::string::npos);
+  bad = c;
+  bad.heatmap_stride = 3;
+  EXPECT_NE(bad.validate().find("heatmap_stride"), std::string::npos);
+  bad = c;
+  bad.stage_channels.clear();
+  EXPECT_NE(bad.validate(), "");
+  EXPECT_EQ(keypoint_network_preset("rektnet").input_width, 80);
+  EXPECT_THROW(keypoint_network_preset("huge"), std::invalid_argument);
+}
+
+TEST(KeypointDetector, PointsComeBackInsideEachBoxWindowAndBadBoxesFailAlone) {
+  const fs::path dir = scratch("detect");
+  KeypointNetworkConfig c;
+  c.input_width = c.input_height = 32;
+  c.stem_channels = 8;
+  c.stage_channels = {8, 16};
+  write_untrained_keypoint_model(c, 3, dir / "m.pt");
+  const KeypointDetector det = KeypointDetector::load(dir / "m.pt");
+  EXPECT_EQ(det.config().input_width, 32);
+  EXPECT_FALSE(det.mean_layout().has_value());  // untrained: no training layout stored
+
+  cv::Mat image(640, 1600, CV_8UC3, cv::Scalar(90, 120, 60));
+  const std::vector<core::Box> boxes = {{100.5, 200.5, 140.5, 260.5},
+                                        {1000, 300, 1000, 340},  // zero width
+                                        {-90, 10, -50, 40},      // outside the image
+                                        {1500.5, 500.5, 1590.5, 630.5}};
+  const auto out = det.detect(image, boxes);
+  ASSERT_EQ(out.size(), boxes.size());
+  EXPECT_FALSE(out[1].ok());
+  EXPECT_FALSE(out[2].ok());
+  EXPECT_NE(out[1].error().message.find("box 1"), std::string::npos);
+  for (int i : {0, 3}) {
+    ASSERT_TRUE(out[i].ok()) << out[i].error().message;
+    const core::Box& b = boxes[i];
+    const double mx = det.options().margin * b.width(), my = det.options().margin * b.height();
+    for (int k = 0; k < core::kNumKeypoints; ++k) {
+      const core::Vec2& p = out[i]->points[k];
+      EXPECT_GE(p.x(), b.x_min - mx - 1e-6);
+      EXPECT_LE(p.x(), b.x_max + mx + 1e-6);
+      EXPECT_GE(p.y(), b.y_min - my - 1e-6);
+      EXPECT_LE(p.y(), b.y_max + my + 1e-6);
+      EXPECT_GT(out[i]->spread_px[k], 0);
+    }
+  }
+  // The same crop cut by hand gives the same points through detect_crops (batching and the
+  // window mapping agree).
+  const CropWindow w = crop_window(boxes[0], det.options().margin, 32, 32);
+  const auto direct = det.detect_crops({cut_crop(image, w, 32, 32)});
+  ASSERT_EQ(direct.size(), 1u);
+  for (int k = 0; k < core::kNumKeypoints; ++k) {
+    const core::Vec2 p = w.to_image(direct[0].points[k]);
+    EXPECT_NEAR(p.x(), out[0]->points[k].x(), 1e-3);
+    EXPECT_NEAR(p.y(), out[0]->points[k].y(), 1e-3);
+  }
+  const auto none = det.detect(cv::Mat(), boxes);
+  ASSERT_EQ(none.size(), boxes.size());
+  EXPECT_FALSE(none[0].ok());
+  EXPECT_TRUE(det.detect(image, {}).empty());
+}
+
+TEST(KeypointDetector, WrongModelFilesAreNamed) {
+  const fs::path dir = scratch("bad");
+  auto message = [](const fs::path& p) {
+    try {
+      KeypointDetector::load(p);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message(dir / "none.pt").find("none.pt: no such model file"), std::string::npos);
+  std::ofstream(dir / "text.pt") << "not a model";
+  EXPECT_NE(message(dir / "text.pt").find("text.pt: not a conesight keypoint model"),
+            std::string::npos);
+  KeypointOptions bad;
+  bad.margin = -1;
+  write_untrained_keypoint_model({}, 1, dir / "ok.pt");
+  EXPECT_THROW(KeypointDetector::load(dir / "ok.pt", bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace conesight::keypoints
