@@ -50,38 +50,45 @@ CropWindow crop_window(const core::Box& box, double margin, int w, int h) {
 }
 
 cv::Mat cut_crop(const cv::Mat& image, const CropWindow& win, int w, int h) {
-  CropWindow src = win;
-  cv::Mat from = image;
+  // Work on the window's neighbourhood only: warpAffine over a view of the whole 1600x640
+  // image costs ~0.1 ms a crop, on the neighbourhood a few microseconds.
+  const double x0 = win.origin.x(), y0 = win.origin.y();
+  const double x1 = x0 + w / win.scale.x(), y1 = y0 + h / win.scale.y();
+  const int rx0 = std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, image.cols);
+  const int ry0 = std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, image.rows);
+  const int rx1 = std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, image.cols);
+  const int ry1 = std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, image.rows);
+  const cv::Scalar grey(127, 127, 127);
+  if (rx1 - rx0 < 2 || ry1 - ry0 < 2) return cv::Mat(h, w, image.type(), grey);
+  const cv::Rect roi(rx0, ry0, rx1 - rx0, ry1 - ry0);
+  cv::Mat from = image(roi);
+  // `origin` counts from pixel edges (pixel i spans [i, i + 1)): shifting and scaling it
+  // moves the window into the neighbourhood's (and a resized neighbourhood's) pixels.
+  CropWindow src;
+  src.origin = {x0 - rx0, y0 - ry0};
+  src.scale = win.scale;
   // Shrinking by bilinear sampling aliases (a 200 px cone onto a 64 px input skips pixels):
-  // area-average the window's neighbourhood to about the output size first, then warp.
+  // area-average to about the output size first, then warp.
   if (win.scale.x() < 0.8 || win.scale.y() < 0.8) {
-    const double x0 = win.origin.x(), y0 = win.origin.y();
-    const double x1 = x0 + w / win.scale.x(), y1 = y0 + h / win.scale.y();
-    const int rx0 = std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, image.cols);
-    const int ry0 = std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, image.rows);
-    const int rx1 = std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, image.cols);
-    const int ry1 = std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, image.rows);
-    if (rx1 - rx0 >= 2 && ry1 - ry0 >= 2) {
-      const cv::Rect roi(rx0, ry0, rx1 - rx0, ry1 - ry0);
-      const int sw =
-          std::max(1, static_cast<int>(std::lround(roi.width * std::min(1.0, win.scale.x()))));
-      const int sh =
-          std::max(1, static_cast<int>(std::lround(roi.height * std::min(1.0, win.scale.y()))));
-      cv::resize(image(roi), from, cv::Size(sw, sh), 0, 0, cv::INTER_AREA);
-      // `origin` counts from pixel edges (pixel i spans [i, i + 1)), so it scales directly.
-      const double fx = static_cast<double>(sw) / roi.width;
-      const double fy = static_cast<double>(sh) / roi.height;
-      src.origin = {(x0 - rx0) * fx, (y0 - ry0) * fy};
-      src.scale = {win.scale.x() / fx, win.scale.y() / fy};
-    }
+    const int sw =
+        std::max(1, static_cast<int>(std::lround(roi.width * std::min(1.0, win.scale.x()))));
+    const int sh =
+        std::max(1, static_cast<int>(std::lround(roi.height * std::min(1.0, win.scale.y()))));
+    cv::Mat small;
+    cv::resize(from, small, cv::Size(sw, sh), 0, 0, cv::INTER_AREA);
+    const double fx = static_cast<double>(sw) / roi.width;
+    const double fy = static_cast<double>(sh) / roi.height;
+    src.origin = {src.origin.x() * fx, src.origin.y() * fy};
+    src.scale = {win.scale.x() / fx, win.scale.y() / fy};
+    from = small;
   }
-  // input (u, v) <- image (origin + (u + 0.5) / s - 0.5): an affine map for warpAffine.
+  // input (u, v) <- source (origin + (u + 0.5) / s - 0.5): an affine map for warpAffine.
   const double ax = 1.0 / src.scale.x(), ay = 1.0 / src.scale.y();
   cv::Mat map = (cv::Mat_<double>(2, 3) << ax, 0, src.origin.x() + 0.5 * ax - 0.5, 0, ay,
                  src.origin.y() + 0.5 * ay - 0.5);
   cv::Mat out;
   cv::warpAffine(from, out, map, cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT, cv::Scalar(127, 127, 127));
+                 cv::BORDER_CONSTANT, grey);
   return out;
 }
 

@@ -73,8 +73,15 @@ std::vector<ConeKeypoints> run(internal::KeypointNet& net, const std::vector<cv:
   if (crops.empty()) return {};
   c10::InferenceMode guard;
   const auto& c = net->config;
-  const torch::Tensor x = internal::crops_to_tensor(crops, c.input_width, c.input_height);
-  return decode(net->forward(x), c.heatmap_stride);
+  // libtorch runs a batch of one small image through its slow native convolution instead of
+  // oneDNN (4x slower here: ~8 ms against ~2 ms for a batch of 20); two copies take the fast
+  // path.
+  std::vector<cv::Mat> batch = crops;
+  if (batch.size() == 1) batch.push_back(batch[0]);
+  const torch::Tensor x = internal::crops_to_tensor(batch, c.input_width, c.input_height);
+  std::vector<ConeKeypoints> out = decode(net->forward(x), c.heatmap_stride);
+  out.resize(crops.size());
+  return out;
 }
 
 }  // namespace
