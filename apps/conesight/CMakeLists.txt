@@ -86,4 +86,23 @@ if(CONESIGHT_ENABLE_TESTS)
     --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/yolo --json ${smoke}/never.json)
   set_tests_properties(cli.eval.detector.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "README.md: unknown model type")
+  # The keypoint commands on the smoke recording's crops: one epoch, then its evaluation.
+  add_test(NAME cli.train.keypoints.help COMMAND conesight train keypoints --help)
+  set_tests_properties(cli.train.keypoints.help PROPERTIES PASS_REGULAR_EXPRESSION "--resume")
+  add_test(NAME cli.train.keypoints COMMAND conesight train keypoints --data ${smoke}/keypoints
+    --val ${smoke}/keypoints --epochs 1 --batch 2 --out ${smoke}/train_kp
+    --config ${PROJECT_SOURCE_DIR}/configs/train/keypoints.yaml)
+  set_tests_properties(cli.train.keypoints PROPERTIES DEPENDS cli.dataset.keypoints
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "validation error [0-9.]+.*wrote .*model.pt")
+  add_test(NAME cli.eval.keypoints COMMAND conesight eval keypoints
+    --model ${smoke}/train_kp/model.pt --data ${smoke}/keypoints --json ${smoke}/keypoints.json
+    --plots ${smoke}/kp_plots)
+  set_tests_properties(cli.eval.keypoints PROPERTIES DEPENDS cli.train.keypoints
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "constant baseline: mean error.*wrote .*samples.png")
+  add_test(NAME cli.eval.keypoints.bad_model COMMAND conesight eval keypoints
+    --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/keypoints --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.keypoints.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "README.md: not a conesight keypoint model")
 endif()
