@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -301,7 +302,10 @@ std::string pipeline_config_to_yaml(const PipelineOptions& options) {
     }
     void operator()(const char* key, double v) {
       auto [n, k] = at(key);
-      n[k] = v;
+      // Shortest text that reads back to the same double (0.3, not 0.29999999999999999).
+      char buf[32];
+      const auto res = std::to_chars(buf, buf + sizeof(buf), v);
+      n[k] = std::string(buf, res.ptr);
     }
     void operator()(const char* key, bool v) {
       auto [n, k] = at(key);
@@ -322,7 +326,6 @@ std::string pipeline_config_to_yaml(const PipelineOptions& options) {
   };
   for_each_field(o, Writer{node_at});
   YAML::Emitter out;
-  out.SetDoublePrecision(17);
   out << root;
   return std::string("# conesight pipeline configuration (docs/pipeline.md)\n") + out.c_str() +
          "\n";

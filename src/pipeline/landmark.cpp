@@ -133,24 +133,31 @@ nlohmann::json frame_to_json(const FrameResult& f) {
     if (l.stereo_index) j["stereo_box"] = box_json(f.stereo[*l.stereo_index].box);
     landmarks.push_back(std::move(j));
   }
+  nlohmann::json mono_rejected = nlohmann::json::object(),
+                 stereo_rejected = nlohmann::json::object();
+  for (const auto& [k, v] : f.mono_rejected) mono_rejected[k] = v;
+  for (const auto& [k, v] : f.stereo_rejected) stereo_rejected[k] = v;
   const StageTiming& t = f.timing;
-  return {{"index", f.index},
-          {"stamp_ns", f.stamp_ns},
-          {"mono_time", mono_time_status_name(f.mono_time)},
-          {"mono_shift_ns", f.mono_shift_ns},
-          {"detections", {{"mono", f.mono_detections}, {"stereo", f.stereo_detections}}},
-          {"landmarks", landmarks},
-          {"timing_ms",
-           {{"load", t.load},
-            {"prepare", t.prepare},
-            {"detect", t.detect},
-            {"keypoints", t.keypoints},
-            {"pnp", t.pnp},
-            {"disparity", t.disparity},
-            {"cluster", t.cluster},
-            {"merge", t.merge},
-            {"total", t.total}}},
-          {"warnings", f.warnings}};
+  nlohmann::json out = {
+      {"index", f.index},
+      {"stamp_ns", f.stamp_ns},
+      {"mono_time", mono_time_status_name(f.mono_time)},
+      {"mono_shift_ns", f.mono_shift_ns},
+      {"detections", {{"mono", f.mono_detections}, {"stereo", f.stereo_detections}}},
+      {"landmarks", landmarks},
+      {"timing_ms",
+       {{"load", t.load},
+        {"prepare", t.prepare},
+        {"detect", t.detect},
+        {"keypoints", t.keypoints},
+        {"pnp", t.pnp},
+        {"disparity", t.disparity},
+        {"cluster", t.cluster},
+        {"merge", t.merge},
+        {"total", t.total}}},
+      {"warnings", f.warnings}};
+  out["rejected"] = {{"mono", mono_rejected}, {"stereo", stereo_rejected}};
+  return out;
 }
 
 }  // namespace conesight::pipeline

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <future>
+#include <map>
 #include <optional>
 #include <stdexcept>
 
@@ -41,6 +42,7 @@ const cv::Mat* delivered_image(const io::FrameRecord& frame, const std::string& 
 /// What the stereo thread hands back.
 struct StereoOutput {
   std::vector<ConeMeasurement> cones;
+  std::map<std::string, int> rejected;
   std::vector<std::string> warnings;
   double disparity_ms = 0, cluster_ms = 0;
 };
@@ -131,11 +133,20 @@ StereoOutput Pipeline::Impl::run_stereo(
   const core::Mat3 R = rectifier->T_vehicle_rectified().linear();
   for (const detect::Detection& d : dets) {
     const core::Box box = stereo_view.to_source(d.box);
-    if (box.height() < options.stereo.min_box_height_px) continue;
+    if (box.height() < options.stereo.min_box_height_px) {
+      ++out.rejected["small"];
+      continue;
+    }
     const auto est = cluster->localize(left, right, *disparity, box, d.cone_class);
-    if (!est.ok()) continue;  // too few points of the cone's colour: no 3D estimate
+    if (!est.ok()) {  // too few points of the cone's colour: no 3D estimate
+      ++out.rejected["cluster"];
+      continue;
+    }
     const double range = est->p_cone_in_camera.norm();
-    if (range > options.stereo.max_range_m) continue;
+    if (range > options.stereo.max_range_m) {
+      ++out.rejected["range"];
+      continue;
+    }
     ConeMeasurement m;
     m.cone_class = d.cone_class;
     m.p_cone_in_vehicle = est->p_cone_in_vehicle;
@@ -338,7 +349,10 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     std::vector<const detect::Detection*> used;
     for (const detect::Detection& d : mono_dets) {
       const core::Box b = m.mono_view.to_source(d.box);
-      if (b.height() < m.options.mono.min_box_height_px) continue;
+      if (b.height() < m.options.mono.min_box_height_px) {
+        ++r.mono_rejected["small"];
+        continue;
+      }
       boxes.push_back(b);
       used.push_back(&d);
     }
@@ -355,16 +369,28 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     r.timing.keypoints = ms_since(t_kp);
     const auto t_pnp = Clock::now();
     for (std::size_t i = 0; i < kps.size() && i < boxes.size(); ++i) {
-      if (!kps[i].ok()) continue;
+      if (!kps[i].ok()) {
+        ++r.mono_rejected["keypoints"];
+        continue;
+      }
       mono::ConeObservation obs;
       obs.cone_class = used[i]->cone_class;
       for (int k = 0; k < core::kNumKeypoints; ++k) obs.keypoints[k] = kps[i]->points[k];
       const auto est = m.pnp->localize(obs);
-      if (!est.ok()) continue;
-      if (est->reprojection_error_px > m.options.mono.max_reprojection_px) continue;
-      if (m.options.mono.reject_implausible && (est->tilted || est->below_ground)) continue;
+      const char* why = nullptr;
+      if (!est.ok())
+        why = "pnp";
+      else if (est->reprojection_error_px > m.options.mono.max_reprojection_px)
+        why = "reprojection";
+      else if (m.options.mono.reject_implausible && (est->tilted || est->below_ground))
+        why = "implausible";
+      else if (est->p_cone_in_camera.norm() > m.options.mono.max_range_m)
+        why = "range";
+      if (why != nullptr) {
+        ++r.mono_rejected[why];
+        continue;
+      }
       const double range = est->p_cone_in_camera.norm();
-      if (range > m.options.mono.max_range_m) continue;
       ConeMeasurement cm;
       cm.cone_class = obs.cone_class;
       cm.p_cone_in_vehicle = est->p_cone_in_vehicle;
@@ -382,6 +408,7 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     try {
       StereoOutput s = stereo_task.get();
       r.stereo = std::move(s.cones);
+      r.stereo_rejected = std::move(s.rejected);
       r.timing.disparity = s.disparity_ms;
       r.timing.cluster = s.cluster_ms;
       for (auto& w : s.warnings) r.warnings.push_back(std::move(w));

@@ -4,6 +4,7 @@
 /// vehicle frame with their uncertainty, and how mono and stereo cones are merged into one.
 
 #include <array>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -86,7 +87,13 @@ struct FrameResult {
   std::vector<Landmark> landmarks;      ///< merged output
   int mono_detections = 0;              ///< detector boxes in the mono image
   int stereo_detections = 0;            ///< detector boxes in the stereo-left image
-  std::vector<std::string> warnings;    ///< per-frame problems (a stage that failed)
+  /// Why mono boxes gave no cone: "small" (below min_box_height_px), "keypoints" (keypoint
+  /// stage failed), "pnp" (no pose), "reprojection" (above max_reprojection_px),
+  /// "implausible" (tilted or below ground), "range" (beyond max_range_m).
+  std::map<std::string, int> mono_rejected;
+  /// Why stereo boxes gave no cone: "small", "cluster" (clustering failed), "range".
+  std::map<std::string, int> stereo_rejected;
+  std::vector<std::string> warnings;  ///< per-frame problems (a stage that failed)
   StageTiming timing;
 };
 

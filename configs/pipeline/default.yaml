@@ -1,0 +1,71 @@
+# conesight pipeline configuration (docs/pipeline.md)
+threads: 2
+time:
+  window: 400
+  min_samples: 8
+  max_restamp_ms: 15
+  step_detect_ms: 50
+  stereo_history: 64
+preprocess:
+  mono_binning: 2
+  crop_above_horizon: true
+  horizon_margin_deg: 2
+  crop_row_multiple: 32
+detect:
+  model: models/detector/compact.pt
+  batch: true
+  score_threshold: 0.3
+  nms_iou_threshold: 0.3
+  class_agnostic_nms: true
+  max_detections: 100
+mono:
+  enabled: true
+  keypoint_model: models/keypoints/keypoints.pt
+  keypoint_margin: 0.2
+  keypoint_threads: 0
+  max_range_m: 8
+  min_box_height_px: 10
+  max_reprojection_px: 6
+  reject_implausible: true
+  pnp:
+    solver: ippe
+    assume_upright: true
+    refine: true
+    retry_threshold_px: 2
+    keypoint_sigma_px: 1
+    max_tilt_deg: 25
+    ground_tolerance_m: 0.15
+stereo:
+  enabled: true
+  max_range_m: 30
+  min_box_height_px: 5
+  disparity:
+    mode: sgbm_3way
+    block_size: 9
+    min_disparity: 0
+    num_disparities: 128
+    uniqueness_ratio: 5
+    speckle_window: 100
+    speckle_range: 2
+    disp12_max_diff: 1
+    pre_filter_cap: 31
+  cluster:
+    min_saturation: 0.3
+    min_value: 0.3
+    max_points: 200
+    clusters: 3
+    colour_scale_m: 0.5
+    kmeans_iterations: 10
+    min_points: 5
+    correct_surface_bias: true
+    disparity_sigma_px: 0.2
+    merge_hue_deg: 25
+    hue_tolerance_deg: 35
+    refine_disparity: true
+merge:
+  gate_m: 0.8
+  min_sigma_m: 0.03
+output:
+  csv: false
+  fsync: false
+  annotate_every: 0
