@@ -4,7 +4,7 @@ if(NOT APP_SOURCES)
 endif()
 add_executable(conesight ${APP_SOURCES})
 target_link_libraries(conesight PRIVATE conesight::core conesight::sim conesight::io conesight::eval conesight::detect conesight::keypoints
-  conesight::train CLI11::CLI11 nlohmann_json::nlohmann_json conesight_warnings conesight_sanitizers ${CONESIGHT_MALLOC})
+  conesight::train conesight::pipeline CLI11::CLI11 nlohmann_json::nlohmann_json conesight_warnings conesight_sanitizers ${CONESIGHT_MALLOC})
 if(CONESIGHT_ENABLE_TESTS)
   add_test(NAME cli.help COMMAND conesight --help)
   add_test(NAME cli.version COMMAND conesight --version)
@@ -105,4 +105,33 @@ if(CONESIGHT_ENABLE_TESTS)
     --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/keypoints --json ${smoke}/never.json)
   set_tests_properties(cli.eval.keypoints.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "README.md: not a conesight keypoint model")
+endif()
+
+# The pipeline commands (issue 6): `run` on the smoke recording (stereo only when no keypoint
+# model is shipped), its configuration, a bad configuration, `demo` on 3 frames, `bench`.
+if(CONESIGHT_ENABLE_TESTS)
+  add_test(NAME cli.run.print_config COMMAND conesight run --print-config)
+  set_tests_properties(cli.run.print_config PROPERTIES PASS_REGULAR_EXPRESSION
+    "max_restamp_ms: 15.*keypoint_model:")
+  add_test(NAME cli.run.shipped_config COMMAND conesight run --print-config
+    --config ${PROJECT_SOURCE_DIR}/configs/pipeline/default.yaml)
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bad_pipeline.yaml "mono:\n  max_range_m: -3\n")
+  add_test(NAME cli.run.bad_config COMMAND conesight run --print-config
+    --config ${CMAKE_CURRENT_BINARY_DIR}/bad_pipeline.yaml)
+  set_tests_properties(cli.run.bad_config PROPERTIES PASS_REGULAR_EXPRESSION
+    "bad_pipeline.yaml: 'mono.max_range_m': must be positive")
+  add_test(NAME cli.run.recording COMMAND conesight run --recording ${smoke}/rec_a
+    --out ${smoke}/run --force --csv --annotate 1)
+  set_tests_properties(cli.run.recording PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "2 frames processed.*wrote .*summary.json")
+  add_test(NAME cli.run.no_source COMMAND conesight run --out ${smoke}/never)
+  set_tests_properties(cli.run.no_source PROPERTIES PASS_REGULAR_EXPRESSION
+    "give exactly one source")
+  add_test(NAME cli.demo.small COMMAND conesight demo --frames 3 --out ${smoke}/demo -q)
+  set_tests_properties(cli.demo.small PROPERTIES RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "3 frames.*latency p50.*report.html")
+  add_test(NAME cli.bench.small COMMAND conesight bench --cones 10 --candidates 2 --frames 1
+    --repeat 1 --json ${smoke}/bench.json)
+  set_tests_properties(cli.bench.small PROPERTIES RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "processing p50 .*wrote .*bench.json")
 endif()

@@ -33,4 +33,11 @@ void add_eval_detector_command(CLI::App& eval);
 /// `conesight export detector ...`: a .pt detector as Darknet .cfg/.weights for OpenCV DNN.
 void add_export_command(CLI::App& app);
 
+/// `conesight run ...`: the perception pipeline on a recording, images, video or camera.
+void add_run_command(CLI::App& app);
+/// `conesight demo`: simulate a lap, run the full pipeline, write a report.
+void add_demo_command(CLI::App& app);
+/// `conesight bench ...`: per-stage and end-to-end latency of the pipeline.
+void add_bench_command(CLI::App& app);
+
 }  // namespace conesight::cli

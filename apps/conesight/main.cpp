@@ -22,6 +22,9 @@ int main(int argc, char** argv) {
     conesight::cli::add_anchors_command(app);
     conesight::cli::add_train_command(app);
     conesight::cli::add_export_command(app);
+    conesight::cli::add_run_command(app);
+    conesight::cli::add_demo_command(app);
+    conesight::cli::add_bench_command(app);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
