@@ -1,5 +1,6 @@
 # conesight pipeline configuration (docs/pipeline.md)
 threads: 2
+opencv_threads: 0
 time:
   window: 400
   min_samples: 8
@@ -26,7 +27,7 @@ mono:
   max_range_m: 8
   min_box_height_px: 10
   max_reprojection_px: 6
-  reject_implausible: true
+  reject_implausible: false
   pnp:
     solver: ippe
     assume_upright: true

@@ -23,6 +23,7 @@ namespace fs = std::filesystem;
 template <typename Options, typename Visitor>
 void for_each_field(Options& o, Visitor&& f) {
   f("threads", o.threads);
+  f("opencv_threads", o.opencv_threads);
   f("time.window", o.time.clock.window);
   f("time.min_samples", o.time.clock.min_samples);
   f("time.max_restamp_ms", o.time.clock.max_restamp_ms);
@@ -236,6 +237,7 @@ std::string OutputOptions::validate() const {
 
 std::string PipelineOptions::validate() const {
   if (threads < 1 || threads > 2) return "threads: must be 1 or 2";
+  if (opencv_threads < 0 || opencv_threads > 256) return "opencv_threads: must be 0..256";
   for (const std::string& why :
        {time.validate(), preprocess.validate(), detect.validate(), mono.validate(),
         stereo.validate(), merge.validate(), output.validate()})

@@ -13,7 +13,8 @@ struct Truth {
   int id = -1;
   core::Vec3 p_cone_in_vehicle{0, 0, 0};
   double distance_m = 0;
-  bool to_find = false;  ///< well visible in some camera and within range
+  bool to_find = false;     ///< well visible in some camera and within range
+  bool stereo_saw = false;  ///< well visible in the stereo-left camera
 };
 
 std::vector<ErrorBin> make_bins(const std::vector<std::pair<double, double>>& de, double width,
@@ -77,7 +78,10 @@ void LandmarkEvaluator::add(const FrameResult& result, const io::FrameRecord& fr
                            l.box.height() >= options_.min_box_height_px;
       // A cone not delivered in this camera this frame cannot be asked for from it.
       const bool delivered = rec->delivered && !rec->image.empty();
-      if (visible && delivered && l.distance_m <= options_.max_distance_m) t.to_find = true;
+      if (visible && delivered && l.distance_m <= options_.max_distance_m) {
+        t.to_find = true;
+        if (cam == rig_.stereo.left) t.stereo_saw = true;
+      }
     }
   }
   if (!any_labels) return;
@@ -104,6 +108,7 @@ void LandmarkEvaluator::add(const FrameResult& result, const io::FrameRecord& fr
     if (!cones[j].to_find) continue;
     ++to_find_;
     found_ += truth_match[j] >= 0;
+    wanted_.push_back({cones[j].distance_m, cones[j].stereo_saw, truth_match[j] >= 0});
   }
   landmarks_ += static_cast<int>(result.landmarks.size());
   for (int i = 0; i < static_cast<int>(result.landmarks.size()); ++i) {
@@ -147,6 +152,20 @@ EvaluationSummary LandmarkEvaluator::summary() const {
     for (const Matched& m : matched_)
       if (m.sources == flags) de.emplace_back(m.distance_m, m.error_m);
     s.bins[name] = make_bins(de, options_.bin_width_m, options_.max_error_distance_m);
+  }
+  for (const bool stereo : {false, true}) {
+    std::map<int, std::array<double, 4>> bins;
+    for (const Wanted& w : wanted_) {
+      if (w.stereo_saw != stereo) continue;
+      const int b = static_cast<int>(w.distance_m / options_.bin_width_m);
+      auto& bin = bins[b];
+      bin[0] = b * options_.bin_width_m;
+      bin[1] = (b + 1) * options_.bin_width_m;
+      bin[2] += 1;
+      bin[3] += w.found;
+    }
+    auto& out = s.recall_by_distance[stereo ? "stereo" : "mono_only"];
+    for (const auto& kv : bins) out.push_back(kv.second);
   }
   for (double range : {10.0, 20.0}) {
     double sum = 0;
@@ -236,6 +255,25 @@ LatencyStats latency_stats(std::vector<double> v) {
   return s;
 }
 
+namespace {
+
+nlohmann::json recall_by_distance(const EvaluationSummary& s) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [name, bins] : s.recall_by_distance) {
+    nlohmann::json arr = nlohmann::json::array();
+    for (const auto& b : bins)
+      arr.push_back({{"lo", b[0]},
+                     {"hi", b[1]},
+                     {"n", static_cast<int>(b[2])},
+                     {"found", static_cast<int>(b[3])},
+                     {"recall", b[2] > 0 ? b[3] / b[2] : 0.0}});
+    out[name] = arr;
+  }
+  return out;
+}
+
+}  // namespace
+
 nlohmann::json to_json(const EvaluationSummary& s, const EvaluationOptions& o) {
   nlohmann::json by_distance = nlohmann::json::object();
   for (const auto& [name, bins] : s.bins) {
@@ -258,7 +296,8 @@ nlohmann::json to_json(const EvaluationSummary& s, const EvaluationOptions& o) {
           {"landmarks", s.landmarks},
           {"match_gate_m", o.match_gate_m},
           {"mean_abs_error_m_within", s.mean_abs_error_within_m},
-          {"mean_abs_error_m_by_distance", by_distance}};
+          {"mean_abs_error_m_by_distance", by_distance},
+          {"recall_by_distance", recall_by_distance(s)}};
 }
 
 nlohmann::json timing_json(const std::vector<StageTiming>& timings) {

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <future>
 #include <map>
+#include <opencv2/core/utility.hpp>
 #include <optional>
 #include <stdexcept>
 
@@ -171,6 +172,7 @@ Pipeline::Pipeline(const core::Rig& rig, const PipelineOptions& options, Pipelin
   m.options = options;
   m.stages = std::move(stages);
   m.time = std::make_unique<TimeTreatment>(options.time);
+  if (options.opencv_threads > 0) cv::setNumThreads(options.opencv_threads);
 
   m.stereo_on = options.stereo.enabled && !rig.stereo.left.empty() && !rig.stereo.right.empty();
   if (options.stereo.enabled && !m.stereo_on)

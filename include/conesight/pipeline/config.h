@@ -72,8 +72,11 @@ struct MonoPipelineOptions {
   double min_box_height_px = 10.0;
   /// PnP results with a larger RMS reprojection error are discarded, px.
   double max_reprojection_px = 6.0;
-  /// Discard PnP results flagged implausible (tilted, below ground).
-  bool reject_implausible = true;
+  /// Discard PnP results flagged implausible (tilted, below ground). Off by default: the flags
+  /// come from the free 6-DoF solve, whose tilt is noisy for small cones, while the position
+  /// comes from the upright solve; on a simulated recording (seed 7, 30 frames) the flagged
+  /// cones within range were as accurate as the others.
+  bool reject_implausible = false;
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
@@ -123,6 +126,10 @@ struct PipelineOptions {
   /// Worker threads: 2 runs the stereo disparity beside the detector and the mono stages
   /// (the paper's two cores); 1 runs everything in sequence.
   int threads = 2;
+  /// OpenCV's worker threads for the whole process (cv::setNumThreads), set when the pipeline
+  /// is constructed; 0 leaves OpenCV's setting alone. With `threads: 2` the disparity already
+  /// has a core of its own, so 1 avoids OpenCV and libtorch competing for the same two cores.
+  int opencv_threads = 0;
   /// Empty when valid, otherwise "key: reason" (key as in the YAML, e.g. "mono.max_range_m").
   std::string validate() const;
 };

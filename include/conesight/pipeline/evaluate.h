@@ -4,6 +4,7 @@
 /// detection recall, false positives per frame, position error by distance for each
 /// pipeline, latency per stage, and the report's plots.
 
+#include <array>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -56,6 +57,10 @@ struct EvaluationSummary {
   std::map<std::string, std::vector<ErrorBin>> bins;
   /// Mean absolute error of all matched landmarks within these ranges, m (key "10", "20").
   std::map<std::string, double> mean_abs_error_within_m;
+  /// Recall per distance bin (bin_width_m) of the cones to find, split by which camera saw
+  /// them well: "mono_only" (only the mono camera) and "stereo" (the stereo-left camera, maybe
+  /// also the mono one). Each bin: lo, hi, cones to find, found.
+  std::map<std::string, std::vector<std::array<double, 4>>> recall_by_distance;
 };
 
 /// Accumulates frames. Not thread-safe.
@@ -78,6 +83,12 @@ class LandmarkEvaluator {
     double distance_m, error_m;
     unsigned sources;
   };
+  struct Wanted {
+    double distance_m;
+    bool stereo_saw;
+    bool found;
+  };
+  std::vector<Wanted> wanted_;
   core::Rig rig_;
   EvaluationOptions options_;
   std::vector<Matched> matched_;
