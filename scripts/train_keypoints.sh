@@ -5,7 +5,9 @@
 # held-out synthetic crops and the real AUEB crops.
 # Every stage skips what is already there, so an interrupted run continues where it stopped
 # (training resumes from its last checkpoint).
-# Usage: scripts/train_keypoints.sh [WORK_DIR] [stage...]   stages: data train eval
+# Usage: scripts/train_keypoints.sh [WORK_DIR] [stage...]
+#   stages: data train eval finetune (default: data train eval; finetune is the optional
+#   fine-tuning on the real AUEB crops, three quarters of their frames, the rest held out)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 work="${1:-$root/work/keypoints}"
@@ -69,4 +71,21 @@ if [[ " $stages " == *" eval "* ]]; then
     --json "$root/models/keypoints/eval/synthetic_test.json" --plots "$work/plots_synthetic"
   "$cs" eval keypoints --model "$model" --data "$real" \
     --json "$root/models/keypoints/eval/aueb_real.json" --plots "$work/plots_aueb"
+fi
+
+if [[ " $stages " == *" finetune "* ]]; then
+  # Split by source frame (frame % 4 == 0 held out), so no frame is on both sides.
+  /usr/bin/python3 "$root/scripts/split_keypoints.py" "$real" "$work/real/aueb-train" \
+    "$work/real/aueb-holdout" 4
+  if [[ ! -f "$work/finetune/model.pt" ]]; then
+    "$cs" train keypoints --data "$work/real/aueb-train" --val "$work/real/aueb-holdout" \
+      --init "$root/models/keypoints/keypoints.pt" --config "$root/configs/train/keypoints.yaml" \
+      --epochs 150 --batch 16 --learning-rate 1e-3 --out "$work/finetune"
+  fi
+  cp "$work/finetune/model.pt" "$root/models/keypoints/keypoints_finetuned_aueb.pt"
+  cp "$work/finetune/log.csv" "$root/models/keypoints/keypoints_finetuned_aueb_train_log.csv"
+  for m in keypoints keypoints_finetuned_aueb; do
+    "$cs" eval keypoints --model "$root/models/keypoints/$m.pt" --data "$work/real/aueb-holdout" \
+      --json "$root/models/keypoints/eval/aueb_holdout_$m.json" --plots "$work/plots_holdout_$m"
+  done
 fi

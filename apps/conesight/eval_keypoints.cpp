@@ -69,6 +69,11 @@ void run_eval_keypoints(const EvalKeypointFlags& f) {
     std::cerr << "  constant baseline: mean error " << m.baseline_mean_error_norm << ", PCK@5% "
               << m.baseline_pck05 << "\n";
   }
+  if (r.upright.n_crops != m.n_crops) {
+    std::cerr << "  upright cones only (" << r.upright.n_crops << " crops; "
+              << m.n_crops - r.upright.n_crops << " knocked-over ordered along their axis): mean "
+              << r.upright.mean_error_norm << ", PCK@5% " << r.upright.pck05 << "\n";
+  }
   for (int k = 0; k < core::kNumKeypoints; ++k) {
     std::cerr << "  " << std::setw(10) << std::left << core::keypoint_name(k) << std::right << " "
               << m.per_keypoint_mean_error_norm[k] << "\n";
@@ -78,6 +83,7 @@ void run_eval_keypoints(const EvalKeypointFlags& f) {
   j["model"] = f.model;
   j["data"] = f.data;
   j["skipped_crops"] = r.skipped;
+  j["upright_only"] = eval::to_json(r.upright);
   j["baseline_source"] = !f.baseline_from.empty() ? f.baseline_from
                          : layout                 ? std::string("model training layout")
                                                   : std::string("none");

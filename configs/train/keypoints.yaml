@@ -13,7 +13,7 @@ loss:
   horz: 0.055            # the paper's geometric gains
   vert: 0.038
 augment:
-  crop_shrink: 0.08      # box edges of a detector: ~5 % of the size; real crops are tighter
+  crop_shrink: 0.14      # down to a box without margin: hand-cut real crops are that tight
   crop_grow: 0.12
   flip_probability: 0.5
   hue_shift_deg: 4

@@ -94,7 +94,7 @@ KeypointEvalReport evaluate_keypoints(
     const std::function<void(const std::string&)>& log,
     const std::function<void(const cv::Mat&, const KeypointArray&, const KeypointArray&)>& draw) {
   const auto t0 = std::chrono::steady_clock::now();
-  KeypointEvaluator ev(std::move(baseline_layout));
+  KeypointEvaluator ev(baseline_layout), upright(baseline_layout);
   KeypointEvalReport report;
   std::vector<io::KeypointSample> batch;
   auto flush = [&] {
@@ -104,6 +104,10 @@ KeypointEvalReport evaluate_keypoints(
     const std::vector<keypoints::ConeKeypoints> found = detector.detect_crops(crops);
     for (std::size_t i = 0; i < batch.size(); ++i) {
       ev.add(found[i].points, batch[i].entry.points, batch[i].image.cols, batch[i].image.rows);
+      if (!batch[i].entry.axis_ordered) {
+        upright.add(found[i].points, batch[i].entry.points, batch[i].image.cols,
+                    batch[i].image.rows);
+      }
       if (draw) draw(batch[i].image, batch[i].entry.points, found[i].points);
     }
     batch.clear();
@@ -122,6 +126,7 @@ KeypointEvalReport evaluate_keypoints(
   }
   flush();
   report.metrics = ev.compute();
+  report.upright = upright.compute();
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

@@ -58,6 +58,9 @@ nlohmann::json to_json(const KeypointMetrics& m);
 /// What evaluate_keypoints() ran over.
 struct KeypointEvalReport {
   KeypointMetrics metrics;
+  /// The same over the crops whose labels were ordered by height alone: knocked-over cones
+  /// (Label Studio crops wider than tall, io::KeypointEntry::axis_ordered) left out.
+  KeypointMetrics upright;
   int skipped = 0;  ///< crops that could not be read (named through `log`)
   double seconds = 0;
 };
