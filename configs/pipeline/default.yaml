@@ -25,6 +25,8 @@ mono:
   keypoint_margin: 0.2
   keypoint_threads: 0
   max_range_m: 8
+  outside_stereo_max_range_m: 20
+  stereo_view_margin_px: 10
   min_box_height_px: 10
   max_reprojection_px: 6
   reject_implausible: false

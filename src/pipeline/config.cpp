@@ -44,6 +44,8 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.keypoint_margin", o.mono.keypoints.margin);
   f("mono.keypoint_threads", o.mono.keypoints.threads);
   f("mono.max_range_m", o.mono.max_range_m);
+  f("mono.outside_stereo_max_range_m", o.mono.outside_stereo_max_range_m);
+  f("mono.stereo_view_margin_px", o.mono.stereo_view_margin_px);
   f("mono.min_box_height_px", o.mono.min_box_height_px);
   f("mono.max_reprojection_px", o.mono.max_reprojection_px);
   f("mono.reject_implausible", o.mono.reject_implausible);
@@ -211,6 +213,8 @@ std::string MonoPipelineOptions::validate() const {
   if (std::string why = keypoints.validate(); !why.empty()) return "mono.keypoint_" + why;
   if (std::string why = pnp.validate(); !why.empty()) return "mono.pnp." + why;
   if (!(max_range_m > 0)) return "mono.max_range_m: must be positive";
+  if (!(outside_stereo_max_range_m >= max_range_m))
+    return "mono.outside_stereo_max_range_m: must be at least mono.max_range_m";
   if (!(min_box_height_px >= 0)) return "mono.min_box_height_px: must not be negative";
   if (!(max_reprojection_px > 0)) return "mono.max_reprojection_px: must be positive";
   return "";

@@ -386,7 +386,7 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
         why = "reprojection";
       else if (m.options.mono.reject_implausible && (est->tilted || est->below_ground))
         why = "implausible";
-      else if (est->p_cone_in_camera.norm() > m.options.mono.max_range_m)
+      else if (est->p_cone_in_camera.norm() > m.options.mono.outside_stereo_max_range_m)
         why = "range";
       if (why != nullptr) {
         ++r.mono_rejected[why];
@@ -417,6 +417,26 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     } catch (const std::exception& e) {
       r.warnings.push_back(std::string("stereo: ") + e.what());
     }
+  }
+
+  // Beyond mono.max_range_m, mono serves only the cones the stereo camera cannot see (when
+  // the stereo pipeline ran on this frame; otherwise mono is all there is).
+  if (stereo_ok && m.stereo_on) {
+    const core::CameraModel& sc = m.rectifier->rectified_camera();
+    const core::Transform T_rect_vehicle = m.rectifier->T_vehicle_rectified().inverse();
+    std::vector<ConeMeasurement> kept;
+    for (ConeMeasurement& cm : r.mono) {
+      if (cm.range_m > m.options.mono.max_range_m) {
+        const double h = core::cone_geometry(cm.cone_class).height / 2;
+        const auto px = sc.project(T_rect_vehicle * (cm.p_cone_in_vehicle + core::Vec3(0, 0, h)));
+        if (px && sc.in_image(*px, -m.options.mono.stereo_view_margin_px)) {
+          ++r.mono_rejected["stereo_view"];
+          continue;
+        }
+      }
+      kept.push_back(std::move(cm));
+    }
+    r.mono = std::move(kept);
   }
 
   const auto t_merge = Clock::now();

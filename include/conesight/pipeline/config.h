@@ -64,10 +64,19 @@ struct MonoPipelineOptions {
   std::string keypoint_model = "models/keypoints/keypoints.pt";
   keypoints::KeypointOptions keypoints;
   mono::PnpOptions pnp;
-  /// Mono landmarks beyond this distance from the camera are discarded: measured, mono is
-  /// worse than stereo everywhere and above 0.3 m mean error beyond 8 m
+  /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
+  /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
+  /// stereo everywhere and above 0.3 m mean error beyond 8 m with oracle keypoints
   /// (docs/localization.md), m.
   double max_range_m = 8.0;
+  /// Outside the stereo camera's view (its image plus `stereo_view_margin_px`), mono serves
+  /// cones up to this distance: nothing else sees them, and with the networks in the loop the
+  /// mono-only error stayed below 0.4 m up to 20 m on the demo lap (docs/pipeline.md), m.
+  double outside_stereo_max_range_m = 20.0;
+  /// A mono cone counts as seen by the stereo camera when the middle of its body projects
+  /// into the stereo-left image at least this far from its edges (cones cut by the edge are
+  /// often missed by the stereo pipeline), stereo-left pixels.
+  double stereo_view_margin_px = 10.0;
   /// Boxes lower than this (full-resolution mono pixels) are not sent to the keypoint network.
   double min_box_height_px = 10.0;
   /// PnP results with a larger RMS reprojection error are discarded, px.

@@ -89,7 +89,8 @@ struct FrameResult {
   int stereo_detections = 0;            ///< detector boxes in the stereo-left image
   /// Why mono boxes gave no cone: "small" (below min_box_height_px), "keypoints" (keypoint
   /// stage failed), "pnp" (no pose), "reprojection" (above max_reprojection_px),
-  /// "implausible" (tilted or below ground), "range" (beyond max_range_m).
+  /// "implausible" (tilted or below ground), "range" (beyond outside_stereo_max_range_m),
+  /// "stereo_view" (beyond max_range_m where the stereo camera sees).
   std::map<std::string, int> mono_rejected;
   /// Why stereo boxes gave no cone: "small", "cluster" (clustering failed), "range".
   std::map<std::string, int> stereo_rejected;
