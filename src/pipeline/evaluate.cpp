@@ -233,6 +233,22 @@ eval::Plot LandmarkEvaluator::map_plot() const {
     if (!s.x.empty()) p.series.push_back(s);
   }
   p.series.push_back(truth);
+  // Equal spans on both axes around the true cones (the plot's automatic y starts at 0).
+  if (!truth_world_.empty()) {
+    double x0 = 1e18, x1 = -1e18, y0 = 1e18, y1 = -1e18;
+    for (const core::Vec2& t : truth_world_) {
+      x0 = std::min(x0, t.x());
+      x1 = std::max(x1, t.x());
+      y0 = std::min(y0, t.y());
+      y1 = std::max(y1, t.y());
+    }
+    const double half = std::max(x1 - x0, y1 - y0) / 2 + 5.0;
+    const double cx = (x0 + x1) / 2, cy = (y0 + y1) / 2;
+    p.x_min = cx - half;
+    p.x_max = cx + half;
+    p.y_min = cy - half;
+    p.y_max = cy + half;
+  }
   return p;
 }
 

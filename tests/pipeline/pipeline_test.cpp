@@ -623,7 +623,7 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_EQ(p.mono_view().binning, 2);
   EXPECT_EQ(p.mono_view().height, p.stereo_view().height);  // one batch
 
-  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0;
+  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0;
   for (int i = 0; i < so.frames; ++i) {
     current = io::frame_record_from_sim(sim.frame(i), rig);
     const auto r = p.process(current);
@@ -635,6 +635,18 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
     }
     mono_cones += static_cast<int>(r->mono.size());
     stereo_cones += static_cast<int>(r->stereo.size());
+    // Range policy: beyond mono.max_range_m a mono-only cone lies outside the stereo view.
+    const core::CameraConfig& left_cfg = rig.camera(rig.stereo.left);
+    const core::CameraModel left_cam = left_cfg.model();
+    for (const ConeMeasurement& mc : r->mono) {
+      EXPECT_LE(mc.range_m, o.mono.outside_stereo_max_range_m);
+      if (mc.range_m <= o.mono.max_range_m) continue;
+      ++mono_far;
+      const auto px = left_cam.project(left_cfg.T_vehicle_camera.inverse() *
+                                       (mc.p_cone_in_vehicle + core::Vec3(0, 0, 0.16)));
+      EXPECT_FALSE(px && left_cam.in_image(*px, -o.mono.stereo_view_margin_px))
+          << "far mono cone inside the stereo view at " << mc.p_cone_in_vehicle.transpose();
+    }
     for (const Landmark& l : r->landmarks) {
       both += l.sources == (kFromMono | kFromStereo);
       // Nearest labelled cone of either camera.
@@ -659,6 +671,7 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_GT(both, 0);
   EXPECT_GT(checked, 5);
   EXPECT_GT(p.time_statistics().mono_kept, 0);
+  EXPECT_GT(mono_far, 0);  // the range rule was exercised
 }
 
 TEST(Pipeline, WithoutAKeypointModelTheMonoPipelineIsOffAndSaysSo) {
