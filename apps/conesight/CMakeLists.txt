@@ -53,10 +53,15 @@ if(CONESIGHT_ENABLE_TESTS)
     --json ${smoke}/depth.json --plot ${smoke}/depth.png)
   set_tests_properties(cli.eval.depth PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "wrote .*depth.png")
+  add_test(NAME cli.eval.depth.keypoints COMMAND conesight eval depth --recording ${smoke}/rec_a
+    --source keypoints --keypoint-model ${PROJECT_SOURCE_DIR}/models/keypoints/keypoints.pt
+    --json ${smoke}/depth_kp.json)
+  set_tests_properties(cli.eval.depth.keypoints PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "mono: [1-9][0-9]* cones scored, 0 failed")
   add_test(NAME cli.eval.depth.unknown_source COMMAND conesight eval depth --recording
     ${smoke}/rec_a --source detector --json ${smoke}/never.json)
   set_tests_properties(cli.eval.depth.unknown_source PROPERTIES FIXTURES_REQUIRED cli_recording
-    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "only 'oracle'")
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "--source detector: unknown")
 
   # The detector commands on the smoke recording's YOLO export: a tiny network, one epoch.
   add_test(NAME cli.train.detector.help COMMAND conesight train detector --help)

@@ -16,6 +16,7 @@ namespace {
 struct DepthFlags {
   std::string recording;
   std::string source = "oracle";
+  std::string keypoint_model = "models/keypoints/keypoints.pt";
   std::string json;
   std::string plot;
   std::optional<double> keypoint_noise;
@@ -46,30 +47,43 @@ void print_bins(const char* name, const eval::PipelineReport& r) {
 }
 
 void run_depth(const DepthFlags& f) {
-  if (f.source != "oracle")
+  if (f.source != "oracle" && f.source != "keypoints") {
     throw UserError("eval depth: --source " + f.source +
-                    " is not available yet (only 'oracle': ground-truth keypoints and boxes "
-                    "with injected noise)");
+                    ": unknown (oracle = ground-truth keypoints and boxes with injected noise; "
+                    "keypoints = jittered ground-truth boxes, keypoints from --keypoint-model)");
+  }
+  std::optional<keypoints::KeypointDetector> model;
+  if (f.source == "keypoints") {
+    if (!std::filesystem::exists(f.keypoint_model)) {
+      throw UserError("eval depth: --keypoint-model " + f.keypoint_model + ": no such file");
+    }
+    model.emplace(keypoints::KeypointDetector::load(f.keypoint_model));
+  }
   const eval::DepthEvalOptions o = depth_options(f);
   const io::RecordingReader rec(f.recording);
   const auto start = std::chrono::steady_clock::now();
-  const auto report = eval::evaluate_depth_oracle(rec, o, [&](int done, int total) {
-    if (done % 10 == 0 || done == total) {
-      const double s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      std::cerr << "\reval depth: frame " << done << "/" << total << " (" << std::fixed
-                << std::setprecision(1) << done / std::max(s, 1e-9) << " frames/s, ETA "
-                << (total - done) * s / std::max(done, 1) << " s)   " << std::defaultfloat
-                << std::flush;
-    }
-  });
+  const auto report = eval::evaluate_depth_oracle(
+      rec, o,
+      [&](int done, int total) {
+        if (done % 10 == 0 || done == total) {
+          const double s =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+          std::cerr << "\reval depth: frame " << done << "/" << total << " (" << std::fixed
+                    << std::setprecision(1) << done / std::max(s, 1e-9) << " frames/s, ETA "
+                    << (total - done) * s / std::max(done, 1) << " s)   " << std::defaultfloat
+                    << std::flush;
+        }
+      },
+      model ? &*model : nullptr);
   std::cerr << "\n";
   print_bins("mono", report.mono);
   std::cerr << "  non-dimensional constant " << report.mono_nondim_constant << " (paper 34.6)\n";
   print_bins("stereo", report.stereo);
   std::cerr << "  effective disparity error " << report.stereo_effective_disparity_error_px
             << " px (paper 0.15)\n";
-  const nlohmann::json j = eval::to_json(report);
+  nlohmann::json j = eval::to_json(report);
+  j["source"] = f.source;
+  if (model) j["keypoint_model"] = f.keypoint_model;
   {
     std::ofstream out(f.json);
     if (!out) throw UserError("eval depth: cannot write " + f.json);
@@ -99,7 +113,10 @@ void add_eval_command(CLI::App& app) {
       ->check(CLI::ExistingDirectory);
   depth->add_option("--source", flags->source,
                     "Where keypoints and boxes come from: oracle = ground truth with injected "
-                    "noise (default)");
+                    "noise (default); keypoints = the keypoint network (--keypoint-model) in "
+                    "jittered ground-truth boxes");
+  depth->add_option("--keypoint-model", flags->keypoint_model,
+                    "Keypoint model for --source keypoints (models/keypoints/keypoints.pt)");
   depth->add_option("--keypoint-noise", flags->keypoint_noise,
                     "Keypoint noise, px rms at 1600 px width (default 1)");
   depth->add_option("--outliers", flags->outliers,

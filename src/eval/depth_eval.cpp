@@ -41,8 +41,11 @@ nlohmann::json pipeline_json(const PipelineReport& r) {
   for (const auto& c : r.cones) sum += c.error_m;
   nlohmann::json cones = nlohmann::json::array();
   for (const auto& c : r.cones)
-    cones.push_back({{"frame", c.frame}, {"cone_id", c.cone_id}, {"distance_m", c.distance_m},
-                     {"error_m", c.error_m}, {"range_error_m", c.range_error_m},
+    cones.push_back({{"frame", c.frame},
+                     {"cone_id", c.cone_id},
+                     {"distance_m", c.distance_m},
+                     {"error_m", c.error_m},
+                     {"range_error_m", c.range_error_m},
                      {"outlier", c.outlier}});
   return {{"bins", bins_json(r.bins)},
           {"cones", cones},
@@ -102,7 +105,8 @@ std::vector<DistanceBin> bin_errors(const std::vector<ConeError>& cones, double 
       bin.max_abs_error_m = std::max(bin.max_abs_error_m, e);
     }
     bin.mean_abs_error_m = s / bin.n;
-    bin.std_error_m = std::sqrt(std::max(0.0, s2 / bin.n - bin.mean_abs_error_m * bin.mean_abs_error_m));
+    bin.std_error_m =
+        std::sqrt(std::max(0.0, s2 / bin.n - bin.mean_abs_error_m * bin.mean_abs_error_m));
     bins.push_back(bin);
   }
   return bins;
@@ -119,9 +123,24 @@ double max_error_slope(const std::vector<DistanceBin>& bins, double max_distance
   return sxx > 0 ? sxy / sxx : 0.0;
 }
 
+namespace {
+
+// Each edge moves by up to `jitter` of the box's size, as a detector's box would.
+core::Box jitter_box(core::Box box, double jitter, core::Rng& rng) {
+  const double w = box.width(), h = box.height();
+  box.x_min += rng.uniform(-1, 1) * jitter * w;
+  box.x_max += rng.uniform(-1, 1) * jitter * w;
+  box.y_min += rng.uniform(-1, 1) * jitter * h;
+  box.y_max += rng.uniform(-1, 1) * jitter * h;
+  return box;
+}
+
+}  // namespace
+
 DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                                       const DepthEvalOptions& o,
-                                      const std::function<void(int, int)>& progress) {
+                                      const std::function<void(int, int)>& progress,
+                                      const keypoints::KeypointDetector* keypoint_model) {
   const std::string why = o.validate();
   if (!why.empty()) throw std::invalid_argument("depth evaluation options: " + why);
   const core::Rig& rig = recording.rig();
@@ -184,6 +203,19 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
     if ((mono_rec && mono_rec->labels) || (left_rec && left_rec->labels)) ++labelled_frames;
 
     if (mono_rec && mono_rec->labels && mono_rec->delivered) {
+      // The network's keypoints for all scorable cones of the frame, in one batch.
+      std::vector<core::Result<keypoints::ConeKeypoints>> found;
+      if (keypoint_model != nullptr && !mono_rec->image.empty()) {
+        std::vector<core::Box> boxes;
+        for (const auto& l : mono_rec->labels->cones) {
+          if (!scorable(l, o)) continue;
+          core::Rng rng(core::Rng::derive(o.seed, 3, static_cast<std::uint64_t>(frame->index),
+                                          static_cast<std::uint64_t>(l.cone_id)));
+          boxes.push_back(jitter_box(l.box, o.box_jitter, rng));
+        }
+        found = keypoint_model->detect(mono_rec->image, boxes);
+      }
+      std::size_t scored = 0;
       for (const auto& l : mono_rec->labels->cones) {
         if (!scorable(l, o)) continue;
         core::Rng rng(core::Rng::derive(o.seed, 1, static_cast<std::uint64_t>(frame->index),
@@ -191,12 +223,21 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         mono::ConeObservation obs;
         obs.cone_class = l.cone_class;
         int visible = 0;
-        for (int k = 0; k < core::kNumKeypoints; ++k) {
-          obs.keypoints[k] = l.keypoints[k].pixel + Vec2(rng.normal(), rng.normal()) * noise;
-          obs.valid[k] = l.keypoints[k].visible;
-          visible += obs.valid[k];
+        if (keypoint_model != nullptr) {
+          if (scored >= found.size() || !found[scored].ok()) {
+            ++scored;
+            continue;
+          }
+          obs.keypoints = found[scored++]->points;
+          visible = core::kNumKeypoints;
+        } else {
+          for (int k = 0; k < core::kNumKeypoints; ++k) {
+            obs.keypoints[k] = l.keypoints[k].pixel + Vec2(rng.normal(), rng.normal()) * noise;
+            obs.valid[k] = l.keypoints[k].visible;
+            visible += obs.valid[k];
+          }
         }
-        const bool outlier = rng.bernoulli(o.outlier_fraction);
+        const bool outlier = keypoint_model == nullptr && rng.bernoulli(o.outlier_fraction);
         if (outlier) {
           const int k = rng.uniform_int(0, core::kNumKeypoints - 1);
           const double a = rng.uniform(0, 2 * M_PI);
@@ -204,17 +245,20 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
           obs.keypoints[k] += Vec2(std::cos(a), std::sin(a)) * m;
         }
         if (visible < 4) continue;
-        for (auto [localizer, out] : {std::pair{&pnp, &report.mono},
-                                      std::pair{&pnp_plain, &report.mono_without_retry}}) {
+        for (auto [localizer, out] :
+             {std::pair{&pnp, &report.mono}, std::pair{&pnp_plain, &report.mono_without_retry}}) {
           ++out->attempted;
           const auto est = localizer->localize(obs);
           if (!est.ok()) {
             record_failure(*out, est.error().message);
             continue;
           }
-          ConeError e{frame->index, l.cone_id, l.distance_m,
+          ConeError e{frame->index,
+                      l.cone_id,
+                      l.distance_m,
                       (est->p_cone_in_camera - l.p_cone_in_camera).norm(),
-                      est->p_cone_in_camera.norm() - l.p_cone_in_camera.norm(), outlier};
+                      est->p_cone_in_camera.norm() - l.p_cone_in_camera.norm(),
+                      outlier};
           out->cones.push_back(e);
         }
       }
@@ -232,25 +276,24 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
           if (!scorable(l, o)) continue;
           core::Rng rng(core::Rng::derive(o.seed, 2, static_cast<std::uint64_t>(frame->index),
                                           static_cast<std::uint64_t>(l.cone_id)));
-          core::Box box = l.box;
-          const double w = box.width(), h = box.height();
-          box.x_min += rng.uniform(-1, 1) * o.box_jitter * w;
-          box.x_max += rng.uniform(-1, 1) * o.box_jitter * w;
-          box.y_min += rng.uniform(-1, 1) * o.box_jitter * h;
-          box.y_max += rng.uniform(-1, 1) * o.box_jitter * h;
+          core::Box box = jitter_box(l.box, o.box_jitter, rng);
           box = to_rectified(box);
           const Vec3 truth_rect = T_rect_vehicle * l.p_cone_in_vehicle;
-          for (auto [loc, out] : {std::pair{&cluster, &report.stereo},
-                                  std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
+          for (auto [loc, out] :
+               {std::pair{&cluster, &report.stereo},
+                std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
             ++out->attempted;
             const auto est = loc->localize(l_img, r_img, *disparity, box, l.cone_class);
             if (!est.ok()) {
               record_failure(*out, est.error().message);
               continue;
             }
-            ConeError e{frame->index, l.cone_id, l.distance_m,
+            ConeError e{frame->index,
+                        l.cone_id,
+                        l.distance_m,
                         (est->p_cone_in_vehicle - l.p_cone_in_vehicle).norm(),
-                        est->p_cone_in_camera.norm() - truth_rect.norm(), false};
+                        est->p_cone_in_camera.norm() - truth_rect.norm(),
+                        false};
             out->cones.push_back(e);
             if (out == &report.stereo)
               disparity_err_sum += std::abs(est->p_cone_in_camera.z() - truth_rect.z()) * fb /

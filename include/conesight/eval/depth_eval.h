@@ -6,13 +6,13 @@
 
 #include <cstdint>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "conesight/eval/plot.h"
 #include "conesight/io/recording.h"
+#include "conesight/keypoints/keypoint_detector.h"
 #include "conesight/mono/pnp.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
@@ -25,18 +25,18 @@ struct DepthEvalOptions {
   double outlier_fraction = 0.1;  ///< cones with one gross outlier keypoint
   /// Outlier displacement as a fraction of the cone's box height (uniform in this range).
   double outlier_min = 0.15, outlier_max = 0.4;
-  double box_jitter = 0.05;       ///< each box edge moves by up to this fraction of its size
+  double box_jitter = 0.05;  ///< each box edge moves by up to this fraction of its size
   double bin_width_m = 2.0;
   double max_distance_m = 30.0;
-  double max_occlusion = 0.25;    ///< cones hidden more than this are not scored
-  double max_truncation = 0.0;    ///< cones cut by the image edge more than this are skipped
-  int min_box_height_px = 6;      ///< in the camera's own pixels
+  double max_occlusion = 0.25;  ///< cones hidden more than this are not scored
+  double max_truncation = 0.0;  ///< cones cut by the image edge more than this are skipped
+  int min_box_height_px = 6;    ///< in the camera's own pixels
   /// The non-dimensional constant fits max error = k * distance (the paper's model: max error
   /// linear in distance, through the origin) over the bins up to this distance, m: the mono
   /// pipeline's short range. PnP's error grows with the square of the distance, so the
   /// constant depends on this range; it is written into the report.
   double nondim_max_distance_m = 10.0;
-  std::uint64_t seed = 1;         ///< noise draws
+  std::uint64_t seed = 1;  ///< noise draws
   mono::PnpOptions pnp;
   stereo::DisparityOptions disparity;
   stereo::ClusterOptions cluster;
@@ -88,9 +88,13 @@ struct DepthEvalReport {
 /// Runs both pipelines on every scorable labelled cone. `progress(done, total)` is called after
 /// each frame. Throws std::invalid_argument for invalid options, std::runtime_error when the
 /// recording has no labels or lacks a mono camera / stereo pair for a pipeline.
+/// With `keypoint_model`, the mono keypoints come from that network, run on the mono image in
+/// the ground-truth boxes jittered by options.box_jitter (as a detector's), instead of noisy
+/// ground-truth keypoints; no outliers are injected then.
 DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                                       const DepthEvalOptions& options,
-                                      const std::function<void(int, int)>& progress = {});
+                                      const std::function<void(int, int)>& progress = {},
+                                      const keypoints::KeypointDetector* keypoint_model = nullptr);
 
 /// The report as JSON: {"mono": {"bins": [...], "nondim_constant": x, ...}, "stereo": {"bins":
 /// [...], "effective_disparity_error_px": x, ...}, ...}.
@@ -106,7 +110,6 @@ std::vector<DistanceBin> bin_errors(const std::vector<ConeError>& cones, double 
 
 /// Least-squares slope k of max abs error = k * bin centre (through the origin), over bins
 /// with n >= min_n that end at or before max_distance_m.
-double max_error_slope(const std::vector<DistanceBin>& bins, double max_distance_m,
-                       int min_n = 3);
+double max_error_slope(const std::vector<DistanceBin>& bins, double max_distance_m, int min_n = 3);
 
 }  // namespace conesight::eval
