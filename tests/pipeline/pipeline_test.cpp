@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <sstream>
 #include <thread>
 
@@ -518,6 +519,55 @@ TEST(RecordingSource, OutOfOrderStampsAreRefusedAtOpenNamingTheIndex) {
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("frames.jsonl"), std::string::npos) << e.what();
   }
+  fs::remove_all(dir);
+}
+
+TEST(RecordingSource, FollowingAnIncompleteRecordingReportsStallsThenEnds) {
+  const fs::path dir = write_sim_recording("follow", 2, /*close=*/false);
+  RecordingSourceOptions o;
+  o.follow = true;
+  o.poll_ms = 5;
+  o.stall_timeout_ms = 20;
+  o.max_stalls = 2;
+  auto src = open_recording(dir, o);
+  std::vector<SourceStatus> st;
+  for (SourceEvent e = src->next(); e.status != SourceStatus::kEnd; e = src->next())
+    st.push_back(e.status);
+  // Two frames, then the writer never writes again: one stall, then it gives up.
+  const std::vector<SourceStatus> want = {SourceStatus::kFrame, SourceStatus::kFrame,
+                                          SourceStatus::kStall};
+  EXPECT_EQ(st, want);
+  fs::remove_all(dir);
+}
+
+TEST(VideoSource, ReadsFramesAndEndsAtTheEndOfTheFile) {
+  const fs::path dir = temp_dir("video");
+  const core::Rig rig = core::default_rig();
+  const core::CameraModel mono = rig.camera(rig.mono).model();
+  const fs::path file = dir / "drive.avi";
+  {
+    cv::VideoWriter w(file.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 20.0,
+                      cv::Size(mono.width(), mono.height()));
+    if (!w.isOpened()) GTEST_SKIP() << "this OpenCV cannot write MJPG/AVI";
+    for (int i = 0; i < 3; ++i)
+      w.write(cv::Mat(mono.height(), mono.width(), CV_8UC3, cv::Scalar(40 * i, 80, 120)));
+  }
+  std::unique_ptr<FrameSource> src;
+  try {
+    src = open_video(file);
+  } catch (const std::runtime_error& e) {
+    GTEST_SKIP() << e.what();
+  }
+  int frames = 0;
+  core::TimeNs last = -1;
+  for (SourceEvent e = src->next(); e.status != SourceStatus::kEnd; e = src->next()) {
+    ASSERT_EQ(e.status, SourceStatus::kFrame) << e.message;
+    EXPECT_GT(e.frame.stereo_stamp_ns, last);
+    last = e.frame.stereo_stamp_ns;
+    ++frames;
+  }
+  EXPECT_EQ(frames, 3);
+  EXPECT_THROW((void)open_video(dir / "missing.avi"), std::runtime_error);
   fs::remove_all(dir);
 }
 
