@@ -216,7 +216,14 @@ class CaptureSource final : public SingleCameraBase {
     if (ended_) return event(SourceStatus::kEnd, name_ + ": ended");
     const auto t0 = Clock::now();
     cv::Mat image;
-    const bool ok = cap_->read(image);
+    bool ok = false;
+    try {
+      ok = cap_->read(image);
+    } catch (const cv::Exception&) {
+      // A backend error (unplugged camera, broken stream) is a failed read, not a crash.
+      ok = false;
+      image.release();
+    }
     if (!ok || image.empty()) {
       if (!live_) {
         ended_ = true;
