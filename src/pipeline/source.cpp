@@ -191,8 +191,12 @@ class ImageFolderSource final : public SingleCameraBase {
     const auto& [file, stamp] = entries_[position_++];
     const fs::path path = dir_ / file;
     std::error_code ec;
-    cv::Mat image;
-    if (fs::is_regular_file(path, ec)) image = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+    if (!fs::is_regular_file(path, ec)) {
+      SourceEvent e = event(SourceStatus::kCorrupt, path.string() + ": no such image file");
+      e.load_ms = ms_since(t0);
+      return e;
+    }
+    cv::Mat image = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
     SourceEvent e = make_frame(std::move(image), stamp, path.string());
     e.load_ms = ms_since(t0);
     return e;
