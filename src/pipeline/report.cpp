@@ -6,6 +6,7 @@
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
+#include <tuple>
 
 namespace conesight::pipeline {
 namespace {
@@ -56,6 +57,8 @@ struct RunReporter::Impl {
   std::vector<double> totals;
   std::vector<int> indices;
   std::map<std::string, int> mono_rejected, stereo_rejected;
+  FrameResult busiest;  ///< the frame with the most landmarks, for the bird's-eye plot
+  std::vector<core::Vec3> busiest_truth;
   int mono_detections = 0, stereo_detections = 0, mono_cones = 0, stereo_cones = 0, fused = 0;
 
   Impl(const fs::path& o, const core::Rig& r, const PipelineOptions& p, std::ostream* l,
@@ -73,6 +76,13 @@ struct RunReporter::Impl {
     mono_cones += static_cast<int>(result.mono.size());
     stereo_cones += static_cast<int>(result.stereo.size());
     for (const Landmark& l : result.landmarks) fused += l.sources == (kFromMono | kFromStereo);
+    if (frames == 1 || result.landmarks.size() > busiest.landmarks.size()) {
+      busiest = result;
+      busiest_truth.clear();
+      for (const auto& c : frame.cameras)
+        if (c.labels)
+          for (const auto& l : c.labels->cones) busiest_truth.push_back(l.p_cone_in_vehicle);
+    }
     bool labelled = false;
     for (const auto& c : frame.cameras) labelled |= c.labels.has_value();
     if (labelled) {
@@ -172,6 +182,40 @@ nlohmann::json RunReporter::finish(const RunCounters& counters, const Pipeline& 
       if (eval::write_plot(p, (m.out / "latency.png").string()).empty())
         images.push_back("latency.png");
     }
+  }
+  if (m.frames > 0) {
+    // Bird's-eye view of one frame in the vehicle frame (x forward up the page, y left).
+    eval::Plot p;
+    p.title = "Landmarks of frame " + std::to_string(m.busiest.index) + ", vehicle frame";
+    p.x_label = "-y (right) [m]";
+    p.y_label = "x (forward) [m]";
+    p.width = 700;
+    p.height = 900;
+    eval::Series truth{"ground truth", {}, {}, cv::Scalar(0, 0, 0), false, true};
+    for (const core::Vec3& t : m.busiest_truth) {
+      truth.x.push_back(-t.y());
+      truth.y.push_back(t.x());
+    }
+    const std::vector<std::tuple<unsigned, std::string, cv::Scalar>> groups = {
+        {kFromStereo, "stereo", cv::Scalar(30, 150, 30)},
+        {kFromMono, "mono", cv::Scalar(200, 90, 20)},
+        {kFromMono | kFromStereo, "mono + stereo", cv::Scalar(160, 40, 160)}};
+    for (const auto& [flags, label, colour] : groups) {
+      eval::Series ser{label, {}, {}, colour, false, true};
+      for (const Landmark& l : m.busiest.landmarks)
+        if (l.sources == flags) {
+          ser.x.push_back(-l.p_cone_in_vehicle.y());
+          ser.y.push_back(l.p_cone_in_vehicle.x());
+        }
+      if (!ser.x.empty()) p.series.push_back(ser);
+    }
+    if (!truth.x.empty()) p.series.insert(p.series.begin(), truth);  // drawn first, under
+    p.x_min = -15;
+    p.x_max = 15;
+    p.y_min = 0;
+    p.y_max = 35;
+    if (!p.series.empty() && eval::write_plot(p, (m.out / "landmarks_frame.png").string()).empty())
+      images.push_back("landmarks_frame.png");
   }
   if (m.any_truth) {
     if (eval::write_plot(m.evaluator.error_plot(), (m.out / "error_vs_distance.png").string())
