@@ -6,3 +6,4 @@ conesight_add_component(detect
   DEPENDS conesight::core ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
 target_link_libraries(conesight_detect PRIVATE ${TORCH_LIBRARIES})
 target_include_directories(conesight_detect SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_include_directories(conesight_detect PRIVATE ${PROJECT_SOURCE_DIR}/src)

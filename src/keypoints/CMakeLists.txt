@@ -6,3 +6,4 @@ conesight_add_component(keypoints
   DEPENDS conesight::core ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
 target_link_libraries(conesight_keypoints PRIVATE ${TORCH_LIBRARIES})
 target_include_directories(conesight_keypoints SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_include_directories(conesight_keypoints PRIVATE ${PROJECT_SOURCE_DIR}/src)

@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/model_archive.h"
+
 namespace conesight::keypoints {
 
 std::string KeypointNetworkConfig::validate() const {
@@ -217,16 +219,6 @@ namespace {
 constexpr int kFormatVersion = 1;
 constexpr const char* kFormat = "conesight-keypoints";
 
-[[noreturn]] void fail(const std::filesystem::path& path, const std::string& why) {
-  throw std::runtime_error(path.string() + ": " + why);
-}
-
-std::string shape_string(const torch::Tensor& t) {
-  std::ostringstream s;
-  s << t.sizes();
-  return s.str();
-}
-
 }  // namespace
 
 nlohmann::json to_json(const KeypointNetworkConfig& c) {
@@ -258,97 +250,28 @@ KeypointNetworkConfig keypoint_config_from_json(const nlohmann::json& j) {
 
 void save_keypoint_model(const KeypointNet& net, const nlohmann::json& metadata,
                          const std::filesystem::path& path) {
-  const nlohmann::json header = {{"format", kFormat},
-                                 {"version", kFormatVersion},
-                                 {"network", to_json(net->config)},
-                                 {"metadata", metadata}};
-  std::string names;
-  c10::List<at::Tensor> tensors;
-  for (const auto& p : net->named_parameters(true)) {
-    names += p.key() + "\n";
-    tensors.push_back(p.value().detach().clone());
-  }
-  for (const auto& b : net->named_buffers(true)) {
-    names += b.key() + "\n";
-    tensors.push_back(b.value().detach().clone());
-  }
-  torch::serialize::OutputArchive archive;
-  archive.write("conesight", c10::IValue(header.dump()));
-  archive.write("names", c10::IValue(names));
-  archive.write("tensors", c10::IValue(tensors));
-  const std::filesystem::path tmp = path.string() + ".tmp";
-  try {
-    archive.save_to(tmp.string());
-  } catch (const c10::Error& e) {
-    fail(path, std::string("cannot write model: ") + e.what_without_backtrace());
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) fail(path, "cannot write model: " + ec.message());
+  conesight::internal::save_module_archive(*net,
+                                           {{"format", kFormat},
+                                            {"version", kFormatVersion},
+                                            {"network", to_json(net->config)},
+                                            {"metadata", metadata}},
+                                           path);
 }
 
 LoadedKeypointModel load_keypoint_model(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such model file");
-  torch::serialize::InputArchive archive;
-  try {
-    archive.load_from(path.string());
-  } catch (const c10::Error&) {
-    fail(path, "not a conesight keypoint model (cannot be read as a libtorch archive)");
-  }
-  c10::IValue header_v, names_v, tensors_v;
-  if (!archive.try_read("conesight", header_v) || !header_v.isString()) {
-    fail(path, "not a conesight keypoint model (no 'conesight' header)");
-  }
-  nlohmann::json header;
-  try {
-    header = nlohmann::json::parse(header_v.toStringRef());
-  } catch (const nlohmann::json::exception&) {
-    fail(path, "corrupt model header");
-  }
-  if (header.value("format", "") != kFormat) {
-    fail(path, "not a keypoint model (format '" + header.value("format", "") + "')");
-  }
-  if (header.value("version", 0) != kFormatVersion) {
-    fail(path, "model format version " + std::to_string(header.value("version", 0)) +
-                   ", this build reads version " + std::to_string(kFormatVersion));
-  }
-  LoadedKeypointModel m;
+  const conesight::internal::ModuleArchive a =
+      conesight::internal::read_module_archive(path, kFormat, kFormatVersion, "keypoint");
   KeypointNetworkConfig config;
   try {
-    config = keypoint_config_from_json(header.at("network"));
+    config = keypoint_config_from_json(a.header.at("network"));
   } catch (const std::exception& e) {
-    fail(path, std::string("bad network configuration: ") + e.what());
+    conesight::internal::model_file_error(path,
+                                          std::string("bad network configuration: ") + e.what());
   }
-  m.metadata = header.value("metadata", nlohmann::json::object());
-  if (!archive.try_read("names", names_v) || !names_v.isString() ||
-      !archive.try_read("tensors", tensors_v) || !tensors_v.isTensorList()) {
-    fail(path, "model has no weights");
-  }
-  std::map<std::string, at::Tensor> stored;
-  {
-    std::istringstream names(names_v.toStringRef());
-    const auto list = tensors_v.toTensorList();
-    std::string name;
-    std::size_t i = 0;
-    while (std::getline(names, name)) {
-      if (i >= list.size()) fail(path, "model weights are truncated");
-      stored[name] = list.get(i++);
-    }
-  }
+  LoadedKeypointModel m;
+  m.metadata = a.header.value("metadata", nlohmann::json::object());
   m.net = KeypointNet(config);
-  torch::NoGradGuard no_grad;
-  auto assign = [&](const std::string& name, torch::Tensor& target) {
-    auto it = stored.find(name);
-    if (it == stored.end()) fail(path, "model has no weight '" + name + "'");
-    if (it->second.sizes() != target.sizes()) {
-      fail(path, "weight '" + name + "' has shape " + shape_string(it->second) +
-                     ", the network expects " + shape_string(target));
-    }
-    target.copy_(it->second);
-  };
-  for (auto& p : m.net->named_parameters(true)) assign(p.key(), p.value());
-  for (auto& b : m.net->named_buffers(true)) assign(b.key(), b.value());
+  conesight::internal::assign_module_weights(*m.net, a, path);
   m.net->eval();
   return m;
 }
