@@ -67,7 +67,7 @@ if(CONESIGHT_ENABLE_TESTS)
   add_test(NAME cli.train.detector.help COMMAND conesight train detector --help)
   set_tests_properties(cli.train.detector.help PROPERTIES PASS_REGULAR_EXPRESSION "--resume")
   add_test(NAME cli.train.detector COMMAND conesight train detector --data ${smoke}/yolo
-    --val ${smoke}/yolo --network tiny --epochs 1 --batch 1 --out ${smoke}/train
+    --val ${smoke}/yolo --network tiny --epochs 1 --batch 1 --threads 1 --out ${smoke}/train
     --config ${PROJECT_SOURCE_DIR}/configs/train/detector.yaml)
   set_tests_properties(cli.train.detector PROPERTIES DEPENDS cli.dataset.yolo
     FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke

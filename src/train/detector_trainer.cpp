@@ -22,21 +22,11 @@ namespace fs = std::filesystem;
 using detect::internal::YoloNet;
 
 std::string DetectorTrainOptions::validate() const {
-  if (train_data.empty()) return "train_data: at least one dataset is needed";
-  if (out.empty()) return "out: an output directory is needed";
+  if (std::string why = validate_loop(); !why.empty()) return why;
   if (std::string why = network.validate(); !why.empty() && !anchors_from_data) {
     return "network: " + why;
   }
   if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
-  if (!(learning_rate > 0)) return "learning_rate: must be positive";
-  if (!(weight_decay >= 0)) return "weight_decay: must be >= 0";
-  if (epochs < 1) return "epochs: must be at least 1";
-  if (batch_size < 1) return "batch_size: must be at least 1";
-  if (checkpoint_every < 1) return "checkpoint_every: must be at least 1";
-  if (log_every < 1) return "log_every: must be at least 1";
-  if (threads < 1) return "threads: must be at least 1";
-  if (warmup_steps < 0) return "warmup_steps: must be >= 0";
-  if (stop_after_steps < 0) return "stop_after_steps: must be >= 0";
   if (!(gains.cls >= 0 && gains.bg >= 0 && gains.fg >= 0 && gains.xy >= 0 && gains.wh >= 0)) {
     return "loss gains must be >= 0";
   }
@@ -140,28 +130,18 @@ void write_csv(const fs::path& path, const std::vector<EpochRecord>& rows) {
   internal::write_text_atomic(path, out.str());
 }
 
-struct Checkpoint {
-  int epoch = 0, step_in_epoch = 0, global_step = 0;
-  double seconds = 0;
+/// Where the run stands and what its epochs gave.
+struct Checkpoint : internal::TrainPosition {
   std::vector<EpochRecord> records;
 };
 
 void save_checkpoint(const fs::path& out, YoloNet& net, torch::optim::Optimizer& opt,
                      const Checkpoint& c, const nlohmann::json& meta) {
-  internal::write_checkpoint_dir(out, [&](const fs::path& dir) {
-    detect::internal::save_model(net, meta, dir / "model.pt");
-    torch::serialize::OutputArchive oa;
-    opt.save(oa);
-    oa.save_to((dir / "optimizer.pt").string());
-    nlohmann::json recs = nlohmann::json::array();
-    for (const auto& r : c.records) recs.push_back(record_json(r));
-    std::ofstream(dir / "state.json") << nlohmann::json{
-        {"epoch", c.epoch},
-        {"step_in_epoch", c.step_in_epoch},
-        {"global_step", c.global_step},
-        {"seconds", c.seconds},
-        {"records", recs}}.dump(2);
-  });
+  nlohmann::json recs = nlohmann::json::array();
+  for (const auto& r : c.records) recs.push_back(record_json(r));
+  internal::save_train_checkpoint(
+      out, [&](const fs::path& model) { detect::internal::save_model(net, meta, model); }, opt, c,
+      recs);
 }
 
 /// Runs the network over a dataset and scores it.
@@ -233,17 +213,10 @@ TrainResult train_detector(const DetectorTrainOptions& o,
   Checkpoint state;
   YoloNet net{nullptr};
   if (o.resume) {
-    if (!fs::exists(ckpt_dir / "state.json")) {
-      throw std::runtime_error(ckpt_dir.string() + ": no checkpoint to resume from");
-    }
+    nlohmann::json records;
+    static_cast<internal::TrainPosition&>(state) = internal::load_position(ckpt_dir, records);
     net = detect::internal::load_model(ckpt_dir / "model.pt").net;
-    std::ifstream in(ckpt_dir / "state.json");
-    const nlohmann::json j = nlohmann::json::parse(in);
-    state.epoch = j.at("epoch");
-    state.step_in_epoch = j.at("step_in_epoch");
-    state.global_step = j.at("global_step");
-    state.seconds = j.at("seconds");
-    for (const auto& r : j.at("records")) state.records.push_back(record_from_json(r));
+    for (const auto& r : records) state.records.push_back(record_from_json(r));
     log("resuming from " + ckpt_dir.string() + " at epoch " + std::to_string(state.epoch + 1) +
         ", step " + std::to_string(state.global_step));
   } else if (!o.init_model.empty()) {
@@ -273,11 +246,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
   log("network '" + cfg.name + "': " + fmt(cfg.gflops(cfg.input_width, cfg.input_height), 2) +
       " GFLOP at " + std::to_string(cfg.input_width) + "x" + std::to_string(cfg.input_height));
   auto opt = make_optimizer(o, net);
-  if (o.resume && fs::exists(ckpt_dir / "optimizer.pt")) {
-    torch::serialize::InputArchive ia;
-    ia.load_from((ckpt_dir / "optimizer.pt").string());
-    opt->load(ia);
-  }
+  if (o.resume) internal::load_optimizer(ckpt_dir, *opt);
   {
     nlohmann::json j = {{"train_data", nlohmann::json::array()},
                         {"val_data", nlohmann::json::array()},
@@ -539,25 +508,9 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       if (o.optimizer != "adam" && o.optimizer != "sgd") {
         throw core::ConfigError(f, key, "must be 'adam' or 'sgd'");
       }
-    } else if (key == "learning_rate")
-      o.learning_rate = yaml_scalar<double>(v, f, key);
-    else if (key == "weight_decay")
-      o.weight_decay = yaml_scalar<double>(v, f, key);
-    else if (key == "warmup_steps")
-      o.warmup_steps = yaml_scalar<int>(v, f, key);
-    else if (key == "epochs")
-      o.epochs = yaml_scalar<int>(v, f, key);
-    else if (key == "batch_size")
-      o.batch_size = yaml_scalar<int>(v, f, key);
-    else if (key == "checkpoint_every")
-      o.checkpoint_every = yaml_scalar<int>(v, f, key);
-    else if (key == "log_every")
-      o.log_every = yaml_scalar<int>(v, f, key);
-    else if (key == "seed")
-      o.seed = yaml_scalar<std::uint64_t>(v, f, key);
-    else if (key == "threads")
-      o.threads = yaml_scalar<int>(v, f, key);
-    else if (key == "anchors_from_data")
+    } else if (internal::read_loop_key(key, v, f, o)) {
+      continue;
+    } else if (key == "anchors_from_data")
       o.anchors_from_data = yaml_scalar<bool>(v, f, key);
     else if (key == "val_min_height_px")
       o.val_min_height_px = yaml_scalar<double>(v, f, key);

@@ -33,18 +33,8 @@ std::string KeypointAugmentOptions::validate() const {
 }
 
 std::string KeypointTrainOptions::validate() const {
-  if (train_data.empty()) return "train_data: at least one dataset is needed";
-  if (out.empty()) return "out: an output directory is needed";
+  if (std::string why = validate_loop(); !why.empty()) return why;
   if (std::string why = network.validate(); !why.empty()) return "network: " + why;
-  if (!(learning_rate > 0)) return "learning_rate: must be positive";
-  if (!(weight_decay >= 0)) return "weight_decay: must be >= 0";
-  if (epochs < 1) return "epochs: must be at least 1";
-  if (batch_size < 1) return "batch_size: must be at least 1";
-  if (checkpoint_every < 1) return "checkpoint_every: must be at least 1";
-  if (log_every < 1) return "log_every: must be at least 1";
-  if (threads < 1) return "threads: must be at least 1";
-  if (warmup_steps < 0) return "warmup_steps: must be >= 0";
-  if (stop_after_steps < 0) return "stop_after_steps: must be >= 0";
   if (!(max_cached_scale >= 1)) return "max_cached_scale: must be >= 1";
   if (!(gains.horz >= 0 && gains.vert >= 0)) return "loss gains must be >= 0";
   if (std::string why = augment.validate(); !why.empty()) return "augment: " + why;
@@ -251,28 +241,19 @@ void write_csv(const fs::path& path, const std::vector<KeypointEpochRecord>& row
   internal::write_text_atomic(path, out.str());
 }
 
-struct State {
-  int epoch = 0, step_in_epoch = 0, global_step = 0;
-  double seconds = 0;
+/// Where the run stands and what its epochs gave.
+struct State : internal::TrainPosition {
   std::vector<KeypointEpochRecord> records;
 };
 
 void save_checkpoint(const fs::path& out, KeypointNet& net, torch::optim::Optimizer& opt,
                      const State& st, const nlohmann::json& meta) {
-  internal::write_checkpoint_dir(out, [&](const fs::path& dir) {
-    keypoints::internal::save_keypoint_model(net, meta, dir / "model.pt");
-    torch::serialize::OutputArchive oa;
-    opt.save(oa);
-    oa.save_to((dir / "optimizer.pt").string());
-    nlohmann::json recs = nlohmann::json::array();
-    for (const auto& r : st.records) recs.push_back(record_json(r));
-    std::ofstream(dir / "state.json") << nlohmann::json{
-        {"epoch", st.epoch},
-        {"step_in_epoch", st.step_in_epoch},
-        {"global_step", st.global_step},
-        {"seconds", st.seconds},
-        {"records", recs}}.dump(2);
-  });
+  nlohmann::json recs = nlohmann::json::array();
+  for (const auto& r : st.records) recs.push_back(record_json(r));
+  internal::save_train_checkpoint(
+      out,
+      [&](const fs::path& model) { keypoints::internal::save_keypoint_model(net, meta, model); },
+      opt, st, recs);
 }
 
 }  // namespace
@@ -288,17 +269,10 @@ KeypointTrainResult train_keypoints(const KeypointTrainOptions& o,
   KeypointNet net{nullptr};
   State st;
   if (o.resume) {
-    if (!fs::exists(ckpt_dir / "state.json")) {
-      throw std::runtime_error(ckpt_dir.string() + ": no checkpoint to resume from");
-    }
+    nlohmann::json records;
+    static_cast<internal::TrainPosition&>(st) = internal::load_position(ckpt_dir, records);
     net = keypoints::internal::load_keypoint_model(ckpt_dir / "model.pt").net;
-    std::ifstream in(ckpt_dir / "state.json");
-    const nlohmann::json j = nlohmann::json::parse(in);
-    st.epoch = j.at("epoch");
-    st.step_in_epoch = j.at("step_in_epoch");
-    st.global_step = j.at("global_step");
-    st.seconds = j.at("seconds");
-    for (const auto& r : j.at("records")) st.records.push_back(record_from_json(r));
+    for (const auto& r : records) st.records.push_back(record_from_json(r));
     log("resuming from " + ckpt_dir.string() + " at epoch " + std::to_string(st.epoch + 1) +
         ", step " + std::to_string(st.global_step));
   } else if (!o.init_model.empty()) {
@@ -325,11 +299,7 @@ KeypointTrainResult train_keypoints(const KeypointTrainOptions& o,
   if (ec) throw std::runtime_error(o.out.string() + ": cannot create: " + ec.message());
   torch::optim::Adam opt(net->parameters(),
                          torch::optim::AdamOptions(o.learning_rate).weight_decay(o.weight_decay));
-  if (o.resume && fs::exists(ckpt_dir / "optimizer.pt")) {
-    torch::serialize::InputArchive ia;
-    ia.load_from((ckpt_dir / "optimizer.pt").string());
-    opt.load(ia);
-  }
+  if (o.resume) internal::load_optimizer(ckpt_dir, opt);
   {
     nlohmann::json j = {{"train_data", nlohmann::json::array()},
                         {"val_data", nlohmann::json::array()},
@@ -555,25 +525,9 @@ void load_keypoint_train_config(const fs::path& file, KeypointTrainOptions& o) {
       if (std::string why = o.augment.validate(); !why.empty()) {
         throw core::ConfigError(f, "augment", why);
       }
-    } else if (key == "learning_rate")
-      o.learning_rate = yaml_scalar<double>(v, f, key);
-    else if (key == "weight_decay")
-      o.weight_decay = yaml_scalar<double>(v, f, key);
-    else if (key == "warmup_steps")
-      o.warmup_steps = yaml_scalar<int>(v, f, key);
-    else if (key == "epochs")
-      o.epochs = yaml_scalar<int>(v, f, key);
-    else if (key == "batch_size")
-      o.batch_size = yaml_scalar<int>(v, f, key);
-    else if (key == "checkpoint_every")
-      o.checkpoint_every = yaml_scalar<int>(v, f, key);
-    else if (key == "log_every")
-      o.log_every = yaml_scalar<int>(v, f, key);
-    else if (key == "seed")
-      o.seed = yaml_scalar<std::uint64_t>(v, f, key);
-    else if (key == "threads")
-      o.threads = yaml_scalar<int>(v, f, key);
-    else if (key == "max_cached_scale")
+    } else if (internal::read_loop_key(key, v, f, o)) {
+      continue;
+    } else if (key == "max_cached_scale")
       o.max_cached_scale = yaml_scalar<double>(v, f, key);
     else
       throw core::ConfigError(f, key, "unknown key");

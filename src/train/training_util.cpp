@@ -68,4 +68,94 @@ YAML::Node load_yaml_mapping(const std::string& f) {
   return root;
 }
 
+bool read_loop_key(const std::string& key, const YAML::Node& v, const std::string& f,
+                   TrainLoopOptions& o) {
+  if (key == "learning_rate")
+    o.learning_rate = yaml_scalar<double>(v, f, key);
+  else if (key == "weight_decay")
+    o.weight_decay = yaml_scalar<double>(v, f, key);
+  else if (key == "warmup_steps")
+    o.warmup_steps = yaml_scalar<int>(v, f, key);
+  else if (key == "epochs")
+    o.epochs = yaml_scalar<int>(v, f, key);
+  else if (key == "batch_size")
+    o.batch_size = yaml_scalar<int>(v, f, key);
+  else if (key == "checkpoint_every")
+    o.checkpoint_every = yaml_scalar<int>(v, f, key);
+  else if (key == "log_every")
+    o.log_every = yaml_scalar<int>(v, f, key);
+  else if (key == "seed")
+    o.seed = yaml_scalar<std::uint64_t>(v, f, key);
+  else if (key == "threads")
+    o.threads = yaml_scalar<int>(v, f, key);
+  else
+    return false;
+  return true;
+}
+
+void save_train_checkpoint(const fs::path& out,
+                           const std::function<void(const fs::path&)>& write_model,
+                           torch::optim::Optimizer& opt, const TrainPosition& p,
+                           const nlohmann::json& records) {
+  write_checkpoint_dir(out, [&](const fs::path& dir) {
+    write_model(dir / "model.pt");
+    torch::serialize::OutputArchive oa;
+    opt.save(oa);
+    oa.save_to((dir / "optimizer.pt").string());
+    std::ofstream(dir / "state.json") << nlohmann::json{
+        {"epoch", p.epoch},
+        {"step_in_epoch", p.step_in_epoch},
+        {"global_step", p.global_step},
+        {"seconds", p.seconds},
+        {"records", records}}.dump(2);
+  });
+}
+
+TrainPosition load_position(const fs::path& dir, nlohmann::json& records) {
+  if (!fs::exists(dir / "state.json")) {
+    throw std::runtime_error(dir.string() + ": no checkpoint to resume from");
+  }
+  std::ifstream in(dir / "state.json");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+    TrainPosition p;
+    p.epoch = j.at("epoch");
+    p.step_in_epoch = j.at("step_in_epoch");
+    p.global_step = j.at("global_step");
+    p.seconds = j.at("seconds");
+    records = j.at("records");
+    return p;
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error((dir / "state.json").string() +
+                             ": corrupt checkpoint state: " + e.what());
+  }
+}
+
+void load_optimizer(const fs::path& dir, torch::optim::Optimizer& opt) {
+  if (!fs::exists(dir / "optimizer.pt")) return;
+  torch::serialize::InputArchive ia;
+  ia.load_from((dir / "optimizer.pt").string());
+  opt.load(ia);
+}
+
 }  // namespace conesight::train::internal
+
+namespace conesight::train {
+
+std::string TrainLoopOptions::validate_loop() const {
+  if (train_data.empty()) return "train_data: at least one dataset is needed";
+  if (out.empty()) return "out: an output directory is needed";
+  if (!(learning_rate > 0)) return "learning_rate: must be positive";
+  if (!(weight_decay >= 0)) return "weight_decay: must be >= 0";
+  if (epochs < 1) return "epochs: must be at least 1";
+  if (batch_size < 1) return "batch_size: must be at least 1";
+  if (checkpoint_every < 1) return "checkpoint_every: must be at least 1";
+  if (log_every < 1) return "log_every: must be at least 1";
+  if (threads < 1) return "threads: must be at least 1";
+  if (warmup_steps < 0) return "warmup_steps: must be >= 0";
+  if (stop_after_steps < 0) return "stop_after_steps: must be >= 0";
+  return {};
+}
+
+}  // namespace conesight::train

@@ -7,9 +7,11 @@
 
 #include <filesystem>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "conesight/core/result.h"
+#include "conesight/train/train_loop.h"
 
 namespace conesight::train::internal {
 
@@ -40,5 +42,32 @@ T yaml_scalar(const YAML::Node& n, const std::string& file, const std::string& k
 
 /// Reads a YAML file that must be a mapping; throws core::ConfigError naming the file.
 YAML::Node load_yaml_mapping(const std::string& file);
+
+/// Reads `key` into `options` when it is one of the shared keys (learning_rate, weight_decay,
+/// warmup_steps, epochs, batch_size, checkpoint_every, log_every, seed, threads); returns
+/// false for any other key. Throws core::ConfigError for a value of the wrong type.
+bool read_loop_key(const std::string& key, const YAML::Node& value, const std::string& file,
+                   TrainLoopOptions& options);
+
+/// Where a run stands; saved as state.json in every checkpoint, with the epoch records.
+struct TrainPosition {
+  int epoch = 0;          ///< the epoch in progress (0-based)
+  int step_in_epoch = 0;  ///< batches of it already done
+  int global_step = 0;
+  double seconds = 0;  ///< training time so far, over all resumed runs
+};
+
+/// Writes out/checkpoint/ (model through `write_model`, optimizer.pt, state.json with
+/// `position` and `records`) atomically (write_checkpoint_dir).
+void save_train_checkpoint(const std::filesystem::path& out,
+                           const std::function<void(const std::filesystem::path&)>& write_model,
+                           torch::optim::Optimizer& optimizer, const TrainPosition& position,
+                           const nlohmann::json& records);
+/// Reads `checkpoint_dir`/state.json: the position, and the epoch records into `records`.
+/// Throws std::runtime_error naming the directory when there is no checkpoint.
+TrainPosition load_position(const std::filesystem::path& checkpoint_dir, nlohmann::json& records);
+/// Restores the optimizer's state from `checkpoint_dir`/optimizer.pt when it is there.
+void load_optimizer(const std::filesystem::path& checkpoint_dir,
+                    torch::optim::Optimizer& optimizer);
 
 }  // namespace conesight::train::internal

@@ -85,6 +85,9 @@ DetectorTrainOptions quick_options(const fs::path& data, const fs::path& out, in
   o.learning_rate = 3e-3;
   o.checkpoint_every = 1000;
   o.log_every = 1000;
+  // One thread: ctest runs tests side by side, and two libtorch threads spin-wait against any
+  // other process on the second core (a 4 s test took 6 minutes that way).
+  o.threads = 1;
   return o;
 }
 

@@ -50,7 +50,10 @@ void write_cones(const fs::path& dir, int n, std::uint64_t seed) {
     const std::array<core::Vec2, 7> kp = {flank(0, 0),     flank(0.35, -1), flank(0.35, 1),
                                           flank(0.65, -1), flank(0.65, 1),  flank(1, -1),
                                           flank(1, 1)};
-    const std::string name = "c" + std::to_string(i) + ".png";
+    // Appended, not "c" + to_string(i): GCC 12 at -O3 warns falsely (-Wrestrict) on that.
+    std::string name = std::to_string(i);
+    name.insert(0, 1, 'c');
+    name += ".png";
     cv::imwrite((dir / "images" / name).string(), img);
     csv << name;
     for (const auto& p : kp) csv << ",\"[" << p.x() << ", " << p.y() << "]\"";

@@ -14,6 +14,7 @@
 
 #include "conesight/detect/network.h"
 #include "conesight/train/augment.h"
+#include "conesight/train/train_loop.h"
 
 namespace conesight::train {
 
@@ -29,30 +30,11 @@ struct LossGains {
   double ignore_iou = 0.5;  ///< a predicted box overlapping a cone this much is not background
 };
 
-struct DetectorTrainOptions {
-  std::vector<std::filesystem::path> train_data;  ///< YOLO datasets (images/, labels/, data.yaml)
-  std::vector<std::filesystem::path> val_data;    ///< optional; mAP per epoch when given
-  std::filesystem::path out;                      ///< output directory
+struct DetectorTrainOptions : TrainLoopOptions {
   detect::NetworkConfig network = detect::compact_network();
-  bool anchors_from_data = true;  ///< k-means (k = heads x anchors) on the training boxes
-  /// Initial weights (fine-tuning): a conesight .pt model of the same architecture. Its
-  /// anchors are kept.
-  std::filesystem::path init_model;
+  bool anchors_from_data = true;   ///< k-means (k = heads x anchors) on the training boxes
   std::string optimizer = "adam";  ///< "adam" or "sgd" (momentum 0.9, Nesterov)
-  double learning_rate = 1e-3;     ///< peak; linear warm-up, then cosine to 5% of it
-  double weight_decay = 0;         ///< L2 on all weights
-  int warmup_steps = 100;
-  int epochs = 30;
-  int batch_size = 8;
-  int checkpoint_every = 200;  ///< steps
-  int log_every = 20;          ///< steps between progress lines
-  std::uint64_t seed = 1;
-  int threads = 2;      ///< intra-op threads of libtorch
-  bool resume = false;  ///< continue from out/checkpoint
-  /// Stop (with a checkpoint, without model.pt) once this many steps are done in total; 0 =
-  /// run all epochs. For time-boxed sessions: --resume continues.
-  int stop_after_steps = 0;
-  double val_min_height_px = 0;  ///< validation ignores smaller boxes (both sides)
+  double val_min_height_px = 0;    ///< validation ignores smaller boxes (both sides)
   LossGains gains;
   AugmentOptions augment;
   /// Empty when valid, otherwise what is wrong.

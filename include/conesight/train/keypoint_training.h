@@ -16,6 +16,7 @@
 
 #include "conesight/keypoints/keypoint_detector.h"
 #include "conesight/train/augment.h"
+#include "conesight/train/train_loop.h"
 
 namespace conesight::train {
 
@@ -44,23 +45,15 @@ struct KeypointAugmentOptions {
   std::string validate() const;
 };
 
-struct KeypointTrainOptions {
-  std::vector<std::filesystem::path> train_data;  ///< keypoint datasets (CSV or Label Studio)
-  std::vector<std::filesystem::path> val_data;    ///< optional; error per epoch when given
-  std::filesystem::path out;                      ///< output directory
+struct KeypointTrainOptions : TrainLoopOptions {
+  /// The defaults of the shipped recipe where they differ from the detector's.
+  KeypointTrainOptions() {
+    learning_rate = 2e-3;
+    epochs = 20;
+    batch_size = 32;
+    log_every = 50;
+  }
   keypoints::KeypointNetworkConfig network;
-  std::filesystem::path init_model;  ///< initial weights (fine-tuning), same architecture
-  double learning_rate = 2e-3;       ///< peak; linear warm-up, then cosine to 5 % of it
-  double weight_decay = 0;
-  int warmup_steps = 100;
-  int epochs = 20;
-  int batch_size = 32;
-  int checkpoint_every = 200;  ///< steps
-  int log_every = 50;          ///< steps between progress lines
-  std::uint64_t seed = 1;
-  int threads = 2;
-  bool resume = false;       ///< continue from out/checkpoint
-  int stop_after_steps = 0;  ///< stop with a checkpoint after this many steps; 0 = all epochs
   /// Crops larger than this many times the input are shrunk once at load (memory).
   double max_cached_scale = 2.0;
   KeypointLossGains gains;
