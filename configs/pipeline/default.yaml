@@ -1,6 +1,6 @@
 # conesight pipeline configuration (docs/pipeline.md)
 threads: 2
-opencv_threads: 0
+opencv_threads: 1
 time:
   window: 400
   min_samples: 8
@@ -23,7 +23,7 @@ mono:
   enabled: true
   keypoint_model: models/keypoints/keypoints.pt
   keypoint_margin: 0.2
-  keypoint_threads: 0
+  keypoint_threads: 1
   max_range_m: 8
   outside_stereo_max_range_m: 20
   stereo_view_margin_px: 10
@@ -46,7 +46,7 @@ stereo:
     mode: sgbm_3way
     block_size: 9
     min_disparity: 0
-    num_disparities: 128
+    num_disparities: 64
     uniqueness_ratio: 5
     speckle_window: 100
     speckle_range: 2

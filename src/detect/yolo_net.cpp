@@ -23,7 +23,13 @@ ConvBnImpl::ConvBnImpl(int cin, int cout, int k, int s, double leaky)
 
 torch::Tensor ConvBnImpl::forward(const torch::Tensor& x) {
   if (fused_weight.defined()) {
-    return torch::leaky_relu(torch::conv2d(x, fused_weight, fused_bias, stride, kernel / 2), slope);
+    // oneDNN directly: libtorch's dispatcher sends 1x1 convolutions on one thread (and small
+    // batch-1 inputs) to its native path, 5x slower here, and the pipeline runs the detector
+    // on one thread beside the disparity.
+    const int64_t pad = kernel / 2;
+    return torch::leaky_relu(at::mkldnn_convolution(x, fused_weight, fused_bias, {pad, pad},
+                                                    {stride, stride}, {1, 1}, 1),
+                             slope);
   }
   return torch::leaky_relu(bn(conv(x)), slope);
 }

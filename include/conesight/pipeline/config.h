@@ -62,7 +62,10 @@ struct MonoPipelineOptions {
   bool enabled = true;
   /// Keypoint model (`.pt`). Empty: the mono pipeline is off (reported once at start).
   std::string keypoint_model = "models/keypoints/keypoints.pt";
-  keypoints::KeypointOptions keypoints;
+  /// libtorch runs on one thread (`keypoint_threads: 1`; the setting is process-wide and so
+  /// also the detector's): the disparity has the other core, and two libtorch threads beside
+  /// it spin-wait against it (measured: detector 62 ms instead of 26 ms a frame).
+  keypoints::KeypointOptions keypoints{0.2, 1};
   mono::PnpOptions pnp;
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
@@ -93,7 +96,14 @@ struct MonoPipelineOptions {
 /// The stereo pipeline: detect on the rectified left image, SGM disparity, clustering.
 struct StereoPipelineOptions {
   bool enabled = true;
-  stereo::DisparityOptions disparity;
+  /// 64 disparities, not the stereo component's 128: the pair sees depth down to f B / 64 =
+  /// 2.1 m, and mono serves everything nearer than 8 m; SGM costs half (50 -> 31 ms a frame
+  /// on one core) and the demo lap's recall and errors were unchanged.
+  stereo::DisparityOptions disparity = [] {
+    stereo::DisparityOptions d;
+    d.num_disparities = 64;
+    return d;
+  }();
   stereo::ClusterOptions cluster;
   double max_range_m = 30.0;       ///< stereo landmarks beyond this are discarded, m
   double min_box_height_px = 5.0;  ///< smaller boxes are not clustered, stereo-left pixels
@@ -137,8 +147,9 @@ struct PipelineOptions {
   int threads = 2;
   /// OpenCV's worker threads for the whole process (cv::setNumThreads), set when the pipeline
   /// is constructed; 0 leaves OpenCV's setting alone. With `threads: 2` the disparity already
-  /// has a core of its own, so 1 avoids OpenCV and libtorch competing for the same two cores.
-  int opencv_threads = 0;
+  /// has a core of its own, so 1 (the default) avoids OpenCV and libtorch competing for the
+  /// same two cores.
+  int opencv_threads = 1;
   /// Empty when valid, otherwise "key: reason" (key as in the YAML, e.g. "mono.max_range_m").
   std::string validate() const;
 };
