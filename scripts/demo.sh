@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Sets up a fresh machine, builds conesight and runs the demo: simulates a short drive on a
-# random autocross track with the paper's rig and writes the recording and a preview picture.
+# Sets up a fresh machine, builds conesight and runs `conesight demo`: simulates one lap of a
+# default autocross track with the paper's rig (fixed seed), runs the full perception
+# pipeline with the shipped models and writes a report (report.html, plots, summary.json).
 # Usage: scripts/demo.sh [OUT_DIR]   (default: demo_out)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -12,7 +13,5 @@ bash scripts/setup.sh
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j "$jobs" --target conesight
 
-mkdir -p "$out"
-./build/apps/conesight/conesight simulate --track autocross --seed 1 --frames 40 \
-  --out "$out/recording" --preview "$out/preview.png" --force
-echo "demo: recording in $out/recording, preview in $out/preview.png"
+./build/apps/conesight/conesight demo --out "$out"
+echo "demo: report in $out/report.html"
