@@ -35,8 +35,9 @@ cv::Mat test_image(int w, int h) {
   return im;
 }
 
-void BM_Detector(benchmark::State& state, const std::string& preset, const std::string& backend) {
-  torch::set_num_threads(2);
+void BM_Detector(benchmark::State& state, const std::string& preset, const std::string& backend,
+                 int threads = 2) {
+  torch::set_num_threads(threads);
   fs::path model = model_for(preset);
   if (backend == "opencv-dnn") {
     const fs::path stem = fs::temp_directory_path() / ("conesight_bench_dnn_" + preset);
@@ -50,6 +51,7 @@ void BM_Detector(benchmark::State& state, const std::string& preset, const std::
   for (auto _ : state) benchmark::DoNotOptimize(det.detect(images));
   state.counters["GFLOP_per_image"] = det.network().gflops(800, 320);
   state.counters["images"] = batch;
+  state.counters["threads"] = threads;
 }
 
 BENCHMARK_CAPTURE(BM_Detector, compact_libtorch, std::string("compact"), std::string("libtorch"))
@@ -60,6 +62,12 @@ BENCHMARK_CAPTURE(BM_Detector, compact_libtorch, std::string("compact"), std::st
 BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn, std::string("compact"),
                   std::string("opencv-dnn"))
     ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+// One thread, as the pipeline runs it beside the disparity (docs/detector.md).
+BENCHMARK_CAPTURE(BM_Detector, compact_libtorch_1_thread, std::string("compact"),
+                  std::string("libtorch"), 1)
+    ->Arg(2)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, tiny_libtorch, std::string("tiny"), std::string("libtorch"))

@@ -31,7 +31,7 @@ TEST(KeypointNetworkConfig, ValidatesAndCountsItsCost) {
   // The budget: 20 crops in 5 ms on 2 threads at ~150-200 GFLOP/s is ~40 MFLOP a crop.
   EXPECT_GT(c.mflops(), 10);
   EXPECT_LT(c.mflops(), 40);
-  // A 3x3 conv 3 -> 16 at 32x32 is 0.88 MFLOP: the stem alone of a stem-only count.
+  // Doubling the stem's channels doubles the stem and the first downsampling conv.
   KeypointNetworkConfig wide = c;
   wide.stem_channels *= 2;
   EXPECT_GT(wide.mflops(), c.mflops());

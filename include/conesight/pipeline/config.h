@@ -65,7 +65,11 @@ struct MonoPipelineOptions {
   /// libtorch runs on one thread (`keypoint_threads: 1`; the setting is process-wide and so
   /// also the detector's): the disparity has the other core, and two libtorch threads beside
   /// it spin-wait against it (measured: detector 62 ms instead of 26 ms a frame).
-  keypoints::KeypointOptions keypoints{0.2, 1};
+  keypoints::KeypointOptions keypoints = [] {
+    keypoints::KeypointOptions k;
+    k.threads = 1;
+    return k;
+  }();
   mono::PnpOptions pnp;
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
