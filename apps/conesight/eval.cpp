@@ -24,6 +24,7 @@ struct DepthFlags {
   std::optional<double> box_jitter;
   std::optional<double> max_distance;
   std::uint64_t seed = 1;
+  bool no_ground_fit = false;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
@@ -33,6 +34,7 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   if (f.box_jitter) o.box_jitter = *f.box_jitter;
   if (f.max_distance) o.max_distance_m = *f.max_distance;
   o.seed = f.seed;
+  o.ground_fit = !f.no_ground_fit;
   if (std::string e = o.validate(); !e.empty()) throw UserError("eval depth: " + e);
   return o;
 }
@@ -78,6 +80,15 @@ void run_depth(const DepthFlags& f) {
   std::cerr << "\n";
   print_bins("mono", report.mono);
   std::cerr << "  non-dimensional constant " << report.mono_nondim_constant << " (paper 34.6)\n";
+  if (o.ground_fit) {
+    const double k =
+        report.mono_focal_px *
+        eval::max_error_slope(report.mono_without_ground_fit.bins, report.nondim_max_distance_m);
+    std::cerr << "  ground fit in " << report.ground_fits << " frames ("
+              << report.ground_fits_failed
+              << " without: too few cones); each cone on its own instead: constant " << k
+              << ", see \"without_ground_fit\" in the JSON\n";
+  }
   print_bins("stereo", report.stereo);
   std::cerr << "  effective disparity error " << report.stereo_effective_disparity_error_px
             << " px (paper 0.15)\n";
@@ -125,6 +136,9 @@ void add_eval_command(CLI::App& app) {
                     "Box edges move by up to this fraction of the box size (default 0.05)");
   depth->add_option("--max-distance", flags->max_distance, "Score cones up to this far, m (30)");
   depth->add_option("--seed", flags->seed, "Seed of the injected noise (default 1)");
+  depth->add_flag("--no-ground-fit", flags->no_ground_fit,
+                  "Localise each mono cone on its own, without the frame's joint ground-plane fit "
+                  "(it is reported beside the fit anyway)");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

@@ -78,7 +78,8 @@ std::string DepthEvalOptions::validate() const {
   if (!(bin_width_m > 0)) return "bin_width_m: must be positive";
   if (!(max_distance_m > 0)) return "max_distance_m: must be positive";
   if (!(nondim_max_distance_m > 0)) return "nondim_max_distance_m: must be positive";
-  for (const std::string& why : {pnp.validate(), disparity.validate(), cluster.validate()})
+  for (const std::string& why :
+       {pnp.validate(), ground.validate(), disparity.validate(), cluster.validate()})
     if (!why.empty()) return why;
   return "";
 }
@@ -153,6 +154,10 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
   no_retry.retry_threshold_px = 1e12;
   const mono::PnpLocalizer pnp(mono_cam, mono_cfg.T_vehicle_camera, o.pnp);
   const mono::PnpLocalizer pnp_plain(mono_cam, mono_cfg.T_vehicle_camera, no_retry);
+  mono::GroundFitOptions ground_options = o.ground;
+  ground_options.keypoint_sigma_px = o.pnp.keypoint_sigma_px;
+  const mono::GroundFitter ground(mono_cam, mono_cfg.T_vehicle_camera, ground_options);
+  mono::GroundTracker tracker(ground_options);
 
   const stereo::StereoRectifier rect(rig);
   const stereo::DisparityEstimator sgm(o.disparity);
@@ -215,12 +220,29 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         }
         found = keypoint_model->detect(mono_rec->image, boxes);
       }
+      // All cones of the frame first (the ground fit needs them together), then scored.
+      struct Localized {
+        mono::ConeObservation obs;
+        const core::ConeLabel* label = nullptr;
+        bool outlier = false;
+        std::vector<mono::ConeEstimate> estimates;  // one per variant that succeeded
+      };
+      std::vector<Localized> cones;
+      const std::pair<const mono::PnpLocalizer*, PipelineReport*> variants[] = {
+          {&pnp, &report.mono},
+          {&pnp_plain, &report.mono_without_retry},
+          {&pnp, &report.mono_without_ground_fit}};
+      std::vector<std::vector<mono::ConeObservation>> var_obs(3);
+      std::vector<std::vector<mono::ConeEstimate>> var_est(3);
+      std::vector<std::vector<const Localized*>> var_cone(3);
       std::size_t scored = 0;
       for (const auto& l : mono_rec->labels->cones) {
         if (!scorable(l, o)) continue;
         core::Rng rng(core::Rng::derive(o.seed, 1, static_cast<std::uint64_t>(frame->index),
                                         static_cast<std::uint64_t>(l.cone_id)));
-        mono::ConeObservation obs;
+        Localized c;
+        c.label = &l;
+        mono::ConeObservation& obs = c.obs;
         obs.cone_class = l.cone_class;
         int visible = 0;
         if (keypoint_model != nullptr) {
@@ -237,29 +259,62 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
             visible += obs.valid[k];
           }
         }
-        const bool outlier = keypoint_model == nullptr && rng.bernoulli(o.outlier_fraction);
-        if (outlier) {
+        c.outlier = keypoint_model == nullptr && rng.bernoulli(o.outlier_fraction);
+        if (c.outlier) {
           const int k = rng.uniform_int(0, core::kNumKeypoints - 1);
           const double a = rng.uniform(0, 2 * M_PI);
           const double m = rng.uniform(o.outlier_min, o.outlier_max) * l.box.height();
           obs.keypoints[k] += Vec2(std::cos(a), std::sin(a)) * m;
         }
         if (visible < 4) continue;
-        for (auto [localizer, out] :
-             {std::pair{&pnp, &report.mono}, std::pair{&pnp_plain, &report.mono_without_retry}}) {
-          ++out->attempted;
-          const auto est = localizer->localize(obs);
+        cones.push_back(std::move(c));
+      }
+      for (const Localized& c : cones)
+        for (int v = 0; v < 3; ++v) {
+          if (v == 2 && !o.ground_fit) continue;
+          ++variants[v].second->attempted;
+          const auto est = variants[v].first->localize(c.obs);
           if (!est.ok()) {
-            record_failure(*out, est.error().message);
+            record_failure(*variants[v].second, est.error().message);
             continue;
           }
-          ConeError e{frame->index,
-                      l.cone_id,
-                      l.distance_m,
-                      (est->p_cone_in_camera - l.p_cone_in_camera).norm(),
-                      est->p_cone_in_camera.norm() - l.p_cone_in_camera.norm(),
-                      outlier};
-          out->cones.push_back(e);
+          var_obs[v].push_back(c.obs);
+          var_est[v].push_back(*est);
+          var_cone[v].push_back(&c);
+        }
+      for (int v = 0; v < 3; ++v) {
+        if (o.ground_fit && v == 0) {
+          const core::TimeNs stamp = frame->stereo_stamp_ns;
+          const auto fit =
+              ground.fit(var_obs[v], var_est[v],
+                         o.ground_tracking ? tracker.prior(stamp) : mono::GroundPrior{});
+          ++(fit.ok() ? report.ground_fits : report.ground_fits_failed);
+          if (fit.ok()) {
+            tracker.update(*fit, stamp);
+            GroundFitRecord g;
+            g.frame = frame->index;
+            g.cones = fit->cones_used;
+            g.pitch_deg = fit->pitch_rad * 180 / M_PI;
+            g.roll_deg = fit->roll_rad * 180 / M_PI;
+            g.sigma_pitch_deg = std::sqrt(fit->covariance(0, 0)) * 180 / M_PI;
+            g.sigma_roll_deg = std::sqrt(fit->covariance(1, 1)) * 180 / M_PI;
+            if (frame->vehicle) {
+              const Vec3 rpy = core::rpy_from_rotation(frame->vehicle->T_world_vehicle.linear());
+              g.has_truth = true;
+              g.true_roll_deg = rpy(0) * 180 / M_PI;
+              g.true_pitch_deg = rpy(1) * 180 / M_PI;
+            }
+            report.ground_fit_frames.push_back(g);
+          }
+          if (fit.ok()) var_est[v] = fit->cones;
+        }
+        for (std::size_t j = 0; j < var_est[v].size(); ++j) {
+          const core::ConeLabel& l = *var_cone[v][j]->label;
+          const mono::ConeEstimate& est = var_est[v][j];
+          variants[v].second->cones.push_back(ConeError{
+              frame->index, l.cone_id, l.distance_m,
+              (est.p_cone_in_camera - l.p_cone_in_camera).norm(),
+              est.p_cone_in_camera.norm() - l.p_cone_in_camera.norm(), var_cone[v][j]->outlier});
         }
       }
     }
@@ -308,8 +363,9 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
     throw std::runtime_error(recording.directory().string() +
                              ": no ground-truth labels (labels/*.json) to evaluate against");
   report.frames = total;
-  for (PipelineReport* r : {&report.mono, &report.mono_without_retry, &report.stereo,
-                            &report.stereo_without_bias_correction})
+  for (PipelineReport* r :
+       {&report.mono, &report.mono_without_retry, &report.mono_without_ground_fit, &report.stereo,
+        &report.stereo_without_bias_correction})
     r->bins = bin_errors(r->cones, o.bin_width_m, o.max_distance_m);
   report.mono_nondim_constant =
       report.mono_focal_px * max_error_slope(report.mono.bins, o.nondim_max_distance_m);
@@ -327,9 +383,44 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   mono["without_retry"]["nondim_constant"] =
       r.mono_focal_px * max_error_slope(r.mono_without_retry.bins, r.nondim_max_distance_m);
   mono["nondim_max_distance_m"] = r.nondim_max_distance_m;
+  if (!r.mono_without_ground_fit.cones.empty() || r.mono_without_ground_fit.attempted > 0) {
+    mono["without_ground_fit"] = pipeline_json(r.mono_without_ground_fit);
+    mono["without_ground_fit"]["nondim_constant"] =
+        r.mono_focal_px * max_error_slope(r.mono_without_ground_fit.bins, r.nondim_max_distance_m);
+  }
+  nlohmann::json frames = nlohmann::json::array();
+  double se_pitch = 0, se_roll = 0;
+  int n_truth = 0;
+  for (const GroundFitRecord& g : r.ground_fit_frames) {
+    nlohmann::json f = {{"frame", g.frame},
+                        {"cones", g.cones},
+                        {"pitch_deg", g.pitch_deg},
+                        {"roll_deg", g.roll_deg},
+                        {"sigma_pitch_deg", g.sigma_pitch_deg},
+                        {"sigma_roll_deg", g.sigma_roll_deg}};
+    if (g.has_truth) {
+      f["true_pitch_deg"] = g.true_pitch_deg;
+      f["true_roll_deg"] = g.true_roll_deg;
+      se_pitch += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+      se_roll += std::pow(g.roll_deg - g.true_roll_deg, 2);
+      ++n_truth;
+    }
+    frames.push_back(f);
+  }
+  mono["ground_fits"] = {{"frames_fitted", r.ground_fits},
+                         {"frames_failed", r.ground_fits_failed},
+                         {"frames", frames}};
+  if (n_truth > 0) {
+    mono["ground_fits"]["rms_pitch_error_deg"] = std::sqrt(se_pitch / n_truth);
+    mono["ground_fits"]["rms_roll_error_deg"] = std::sqrt(se_roll / n_truth);
+  }
+  // The retry is a per-cone mechanism: compare it on per-cone solutions; the final figure is
+  // the ground fit's.
+  const bool fitted = r.mono_without_ground_fit.attempted > 0;
   mono["outlier_cones_mean_abs_error_m"] = {
-      {"with_retry", mean_error(r.mono.cones, true)},
-      {"without_retry", mean_error(r.mono_without_retry.cones, true)}};
+      {"with_retry", mean_error(fitted ? r.mono_without_ground_fit.cones : r.mono.cones, true)},
+      {"without_retry", mean_error(r.mono_without_retry.cones, true)},
+      {"final", mean_error(r.mono.cones, true)}};
   nlohmann::json stereo = pipeline_json(r.stereo);
   stereo["effective_disparity_error_px"] = r.stereo_effective_disparity_error_px;
   stereo["without_bias_correction"] = pipeline_json(r.stereo_without_bias_correction);

@@ -1,13 +1,14 @@
 #include "conesight/mono/pnp.h"
 
-#include <opencv2/calib3d.hpp>
-#include <opencv2/core/eigen.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
 #include <optional>
 #include <stdexcept>
 #include <vector>
+
+#include "upright_model.h"
 
 namespace conesight::mono {
 namespace {
@@ -35,18 +36,7 @@ int solver_flag(PnpSolver s) {
   return cv::SOLVEPNP_IPPE;
 }
 
-// Cone model points in the camera frame for a standing cone with base centre t: axis along the
-// vehicle's vertical (up_c in camera coordinates), model plane facing the camera.
-void upright_points(const std::vector<cv::Point3d>& model, const Vec3& t, const Vec3& up_c,
-                    std::vector<Vec3>& out) {
-  Vec3 away = t - t.dot(up_c) * up_c;
-  if (away.norm() < 1e-9) away = Vec3::UnitZ();
-  away.normalize();
-  const Vec3 right = away.cross(up_c);
-  out.resize(model.size());
-  for (std::size_t i = 0; i < model.size(); ++i)
-    out[i] = t + right * model[i].x + away * model[i].y + up_c * model[i].z;
-}
+using detail::upright_points;
 
 struct UprightFit {
   Vec3 t = Vec3::Zero();
@@ -180,9 +170,9 @@ core::Result<ConeEstimate> PnpLocalizer::localize(const ConeObservation& obs) co
     if (!camera_.in_image(p, margin))
       return core::fail("keypoint " + std::string(core::keypoint_name(i)) +
                         " lies far outside the image");
-    const Vec2 xn = camera_.undistort_normalized(
-        {(p.x() - camera_.intrinsics().cx) / fx, (p.y() - camera_.intrinsics().cy) /
-                                                    camera_.intrinsics().fy});
+    const Vec2 xn =
+        camera_.undistort_normalized({(p.x() - camera_.intrinsics().cx) / fx,
+                                      (p.y() - camera_.intrinsics().cy) / camera_.intrinsics().fy});
     used.push_back(i);
     object.emplace_back(model[i].x(), model[i].y(), model[i].z());
     image.emplace_back(xn.x(), xn.y());
@@ -234,9 +224,8 @@ core::Result<ConeEstimate> PnpLocalizer::localize(const ConeObservation& obs) co
       } catch (const cv::Exception&) {
         continue;
       }
-      const bool finite = std::any_of(rvecs.begin(), rvecs.end(), [&](const cv::Mat& r) {
-        return cv::checkRange(r);
-      });
+      const bool finite = std::any_of(rvecs.begin(), rvecs.end(),
+                                      [&](const cv::Mat& r) { return cv::checkRange(r); });
       if (finite) break;
     }
     std::optional<Pose> best;
@@ -265,8 +254,7 @@ core::Result<ConeEstimate> PnpLocalizer::localize(const ConeObservation& obs) co
       const bool clearly_better = p.rms_px < 0.5 * best->rms_px - 0.25;
       const bool close_and_upright = p.rms_px < 2.0 * best->rms_px + 0.5 && tilt < best_tilt - 10;
       const bool worse_upright = best->rms_px < 2.0 * p.rms_px + 0.5 && best_tilt < tilt - 10;
-      if (clearly_better || (close_and_upright) ||
-          (!worse_upright && p.rms_px < best->rms_px)) {
+      if (clearly_better || (close_and_upright) || (!worse_upright && p.rms_px < best->rms_px)) {
         best = p;
         best_tilt = tilt;
       }
@@ -337,8 +325,8 @@ core::Result<ConeEstimate> PnpLocalizer::localize(const ConeObservation& obs) co
     const Eigen::Matrix<double, 6, 6> info = Je.transpose() * Je;
     const Eigen::Matrix<double, 6, 6> cov6 =
         sigma2 * info.completeOrthogonalDecomposition().pseudoInverse();
-    est.p_cone_in_camera = Vec3(pose->tvec.at<double>(0), pose->tvec.at<double>(1),
-                                pose->tvec.at<double>(2));
+    est.p_cone_in_camera =
+        Vec3(pose->tvec.at<double>(0), pose->tvec.at<double>(1), pose->tvec.at<double>(2));
     est.covariance_camera = cov6.block<3, 3>(3, 3);
     est.reprojection_error_px = pose->rms_px;
     est.dropped_keypoint = dropped;

@@ -9,6 +9,7 @@ namespace conesight::core {
 
 using Vec2 = Eigen::Vector2d;
 using Vec3 = Eigen::Vector3d;
+using Mat2 = Eigen::Matrix2d;
 using Mat3 = Eigen::Matrix3d;
 /// A rigid transform (rotation + translation, metres).
 using Transform = Eigen::Isometry3d;

@@ -13,6 +13,7 @@
 #include "conesight/eval/plot.h"
 #include "conesight/io/recording.h"
 #include "conesight/keypoints/keypoint_detector.h"
+#include "conesight/mono/ground_fit.h"
 #include "conesight/mono/pnp.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
@@ -38,6 +39,12 @@ struct DepthEvalOptions {
   double nondim_max_distance_m = 10.0;
   std::uint64_t seed = 1;  ///< noise draws
   mono::PnpOptions pnp;
+  /// Fit each frame's mono cones jointly with their ground plane (mono::GroundFitter); the
+  /// per-cone results are reported beside it as "without_ground_fit".
+  bool ground_fit = true;
+  /// Carry the ground's tilt from frame to frame (mono::GroundTracker), as the pipeline does.
+  bool ground_tracking = true;
+  mono::GroundFitOptions ground;
   stereo::DisparityOptions disparity;
   stereo::ClusterOptions cluster;
 
@@ -70,9 +77,24 @@ struct PipelineReport {
   std::vector<std::string> failure_examples;  ///< first few failure messages
 };
 
+/// One frame's ground fit against the true body attitude (when the recording has it).
+struct GroundFitRecord {
+  int frame = 0, cones = 0;
+  double pitch_deg = 0, roll_deg = 0;  ///< estimated
+  double sigma_pitch_deg = 0, sigma_roll_deg = 0;
+  bool has_truth = false;
+  double true_pitch_deg = 0, true_roll_deg = 0;
+};
+
 struct DepthEvalReport {
   PipelineReport mono;
-  PipelineReport mono_without_retry;  ///< same noise draws, leave-one-out retry disabled
+  /// Same noise draws, each cone on its own without the leave-one-out retry (compare with
+  /// mono_without_ground_fit for the retry's effect).
+  PipelineReport mono_without_retry;
+  PipelineReport mono_without_ground_fit;  ///< same draws, each cone on its own (no ground fit)
+  /// Frames whose ground fit failed (their cones keep their own estimates) and succeeded.
+  int ground_fits_failed = 0, ground_fits = 0;
+  std::vector<GroundFitRecord> ground_fit_frames;
   PipelineReport stereo;
   PipelineReport stereo_without_bias_correction;
   /// f (px) times the slope of the per-bin max abs error against distance (paper: 34.6).

@@ -1,0 +1,233 @@
+// Scope: mono::GroundFitter and GroundTracker — a frame of cones on a tilted ground: exact data
+// recovers the tilt and the cones, noisy data recovers them within the reported uncertainty and
+// better than each cone alone, an outlier cone does not tilt the plane, bad input fails.
+#include "conesight/mono/ground_fit.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "conesight/core/random.h"
+#include "conesight/core/rig.h"
+
+namespace conesight::mono {
+namespace {
+
+using core::Vec2;
+using core::Vec3;
+
+constexpr double kDeg = M_PI / 180.0;
+
+struct Frame {
+  std::vector<ConeObservation> observations;
+  std::vector<Vec3> p_true_vehicle;
+};
+
+struct MonoRig {
+  core::CameraModel camera;
+  core::Transform T_vehicle_camera;
+};
+
+MonoRig paper_mono() {
+  const core::Rig rig = core::default_rig();
+  return {rig.camera("mono").model(), rig.camera("mono").T_vehicle_camera};
+}
+
+// A slalom of cones 4..22 m ahead, both sides of the track, on the ground tilted by the body's
+// pitch and roll (as the simulator moves the car), keypoints with Gaussian noise.
+Frame make_frame(const MonoRig& s, double pitch, double roll, double noise_px, core::Rng& rng) {
+  const core::Mat3 R_vehicle_ground = core::rotation_from_rpy(roll, pitch, 0).transpose();
+  const core::Transform T_camera_vehicle = s.T_vehicle_camera.inverse();
+  const Vec3 up = R_vehicle_ground.col(2);
+  const Vec3 eye = s.T_vehicle_camera.translation();
+  Frame f;
+  for (double x = 4; x <= 22; x += 3)
+    for (double y : {-1.6, 1.6}) {
+      const Vec3 base = R_vehicle_ground * Vec3(x, y + 0.1 * x, 0);
+      Vec3 away = base - eye;
+      away -= away.dot(up) * up;
+      away.normalize();
+      const Vec3 right = away.cross(up);
+      ConeObservation obs;
+      obs.cone_class = y < 0 ? core::ConeClass::kYellow : core::ConeClass::kBlue;
+      const auto model = core::cone_keypoints(obs.cone_class);
+      for (int k = 0; k < core::kNumKeypoints; ++k) {
+        const Vec3 p = base + right * model[k].x() + away * model[k].y() + up * model[k].z();
+        obs.keypoints[k] =
+            *s.camera.project(T_camera_vehicle * p) + Vec2(rng.normal(), rng.normal()) * noise_px;
+      }
+      f.observations.push_back(obs);
+      f.p_true_vehicle.push_back(base);
+    }
+  return f;
+}
+
+std::vector<ConeEstimate> per_cone(const PnpLocalizer& pnp, const Frame& f) {
+  std::vector<ConeEstimate> out;
+  for (const auto& o : f.observations) {
+    const auto e = pnp.localize(o);
+    EXPECT_TRUE(e.ok()) << e.error().message;
+    out.push_back(e.ok() ? *e : ConeEstimate{});
+  }
+  return out;
+}
+
+TEST(GroundFit, ExactKeypointsRecoverTheTiltAndTheCones) {
+  const MonoRig s = paper_mono();
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
+  // A weak prior: with exact keypoints the geometry alone must give the tilt (the default
+  // prior would pull it towards zero by a few percent).
+  GroundFitOptions o;
+  o.prior_sigma_deg = 30;
+  const GroundFitter fitter(s.camera, s.T_vehicle_camera, o);
+  core::Rng rng(1);
+  for (const auto& [pitch_deg, roll_deg] : {std::pair{0.0, 0.0}, {1.2, -0.6}, {-0.8, 0.9}}) {
+    const Frame f = make_frame(s, pitch_deg * kDeg, roll_deg * kDeg, 0.0, rng);
+    const auto fit = fitter.fit(f.observations, per_cone(pnp, f));
+    ASSERT_TRUE(fit.ok()) << fit.error().message;
+    EXPECT_NEAR(fit->pitch_rad, pitch_deg * kDeg, 0.005 * kDeg);
+    EXPECT_NEAR(fit->roll_rad, roll_deg * kDeg, 0.005 * kDeg);
+    EXPECT_EQ(fit->cones_used, static_cast<int>(f.observations.size()));
+    for (std::size_t i = 0; i < f.observations.size(); ++i) {
+      ASSERT_TRUE(fit->on_ground[i]);
+      EXPECT_LT((fit->cones[i].p_cone_in_vehicle - f.p_true_vehicle[i]).norm(), 0.005)
+          << "cone " << i << " at pitch " << pitch_deg;
+      EXPECT_LT(fit->cones[i].reprojection_error_px, 0.01);
+    }
+    EXPECT_NEAR(fit->ground_normal_in_vehicle().dot(
+                    core::rotation_from_rpy(roll_deg * kDeg, pitch_deg * kDeg, 0).row(2)),
+                1.0, 1e-8);
+  }
+}
+
+TEST(GroundFit, NoisyKeypointsBeatEachConeAloneWithinTheReportedUncertainty) {
+  // 1 px keypoint noise: a cone alone has ~0.4 m range error at 9 m (docs/localization.md);
+  // the cone's foot on a known plane is ~h / sqrt(S) = 12x more precise, so with the plane
+  // estimated from 14 cones the far cones must gain at least a factor 2.
+  const MonoRig s = paper_mono();
+  PnpOptions po;
+  po.retry_threshold_px = 100;
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera, po);
+  const GroundFitter fitter(s.camera, s.T_vehicle_camera);
+  core::Rng rng(7);
+  double alone = 0, fitted = 0, z2_pitch = 0;
+  int far = 0;
+  const int trials = 40;
+  for (int t = 0; t < trials; ++t) {
+    const double pitch = rng.uniform(-1, 1) * kDeg, roll = rng.uniform(-1, 1) * kDeg;
+    const Frame f = make_frame(s, pitch, roll, 1.0, rng);
+    const auto own = per_cone(pnp, f);
+    const auto fit = fitter.fit(f.observations, own);
+    ASSERT_TRUE(fit.ok()) << fit.error().message;
+    z2_pitch += std::pow(fit->pitch_rad - pitch, 2) / fit->covariance(0, 0);
+    for (std::size_t i = 0; i < own.size(); ++i) {
+      if (f.p_true_vehicle[i].x() < 12) continue;
+      ++far;
+      alone += (own[i].p_cone_in_vehicle - f.p_true_vehicle[i]).norm();
+      fitted += (fit->cones[i].p_cone_in_vehicle - f.p_true_vehicle[i]).norm();
+    }
+  }
+  EXPECT_LT(fitted, 0.5 * alone) << "mean error alone " << alone / far << " m, fitted "
+                                 << fitted / far << " m";
+  // The pitch error normalised by its reported sigma has unit variance (within a factor 2).
+  EXPECT_GT(z2_pitch / trials, 0.5);
+  EXPECT_LT(z2_pitch / trials, 2.0);
+}
+
+TEST(GroundFit, AConeWithWrongKeypointsDoesNotTiltThePlane) {
+  const MonoRig s = paper_mono();
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
+  GroundFitOptions o;
+  o.keypoint_sigma_px = 0.3;
+  const GroundFitter fitter(s.camera, s.T_vehicle_camera, o);
+  core::Rng rng(3);
+  Frame f = make_frame(s, 0.5 * kDeg, 0.0, 0.3, rng);
+  const Frame clean = f;
+  // A near cone (strongest lever on the plane) seen 30 % too small, as if it stood 1.4x further.
+  ConeObservation& bad = f.observations[0];
+  Vec2 c = Vec2::Zero();
+  for (const auto& p : bad.keypoints) c += p / core::kNumKeypoints;
+  for (auto& p : bad.keypoints) p = c + 0.7 * (p - c);
+  const auto fit = fitter.fit(f.observations, per_cone(pnp, f));
+  ASSERT_TRUE(fit.ok()) << fit.error().message;
+  EXPECT_EQ(fit->cones_used, static_cast<int>(f.observations.size()) - 1);
+  // The same frame without the bad cone: the plane and the other cones must not differ.
+  std::vector<ConeObservation> rest(clean.observations.begin() + 1, clean.observations.end());
+  Frame rest_frame;
+  rest_frame.observations = rest;
+  const auto reference = fitter.fit(rest, per_cone(pnp, rest_frame));
+  ASSERT_TRUE(reference.ok()) << reference.error().message;
+  EXPECT_NEAR(fit->pitch_rad, reference->pitch_rad, 0.01 * kDeg);
+  EXPECT_NEAR(fit->roll_rad, reference->roll_rad, 0.01 * kDeg);
+  EXPECT_NEAR(fit->pitch_rad, 0.5 * kDeg, 4 * std::sqrt(fit->covariance(0, 0)));
+  for (std::size_t i = 1; i < f.observations.size(); ++i)
+    EXPECT_LT((fit->cones[i].p_cone_in_vehicle - reference->cones[i - 1].p_cone_in_vehicle).norm(),
+              0.01)
+        << "cone " << i;
+  // The bad cone itself is still placed on the plane.
+  EXPECT_TRUE(fit->on_ground[0]);
+  EXPECT_NEAR(fit->cones[0].p_cone_in_vehicle.z(), 0.0, 0.05);
+}
+
+TEST(GroundFit, BadInputFailsWithAReason) {
+  const MonoRig s = paper_mono();
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
+  const GroundFitter fitter(s.camera, s.T_vehicle_camera);
+  core::Rng rng(4);
+  const Frame f = make_frame(s, 0, 0, 0.5, rng);
+  const auto est = per_cone(pnp, f);
+
+  const auto mismatch = fitter.fit(f.observations, {est.begin(), est.begin() + 2});
+  ASSERT_FALSE(mismatch.ok());
+  EXPECT_NE(mismatch.error().message.find("estimates"), std::string::npos);
+
+  const auto one = fitter.fit({f.observations[0]}, {est[0]});
+  ASSERT_FALSE(one.ok());
+  EXPECT_NE(one.error().message.find("need 2"), std::string::npos);
+
+  const auto none = fitter.fit({}, {});
+  EXPECT_FALSE(none.ok());
+
+  GroundFitOptions o;
+  o.prior_sigma_deg = 0;
+  EXPECT_NE(o.validate().find("prior_sigma_deg"), std::string::npos);
+  EXPECT_THROW(GroundFitter(s.camera, s.T_vehicle_camera, o), std::invalid_argument);
+  o = {};
+  o.huber_px = -1;
+  EXPECT_NE(o.validate().find("huber_px"), std::string::npos);
+  EXPECT_EQ(GroundFitOptions{}.validate(), "");
+}
+
+TEST(GroundTracker, CarriesTheLastFitWidenedByTheElapsedTime) {
+  GroundFitOptions o;
+  GroundTracker tracker(o);
+  const double static_var = std::pow(o.prior_sigma_deg * kDeg, 2);
+  // Nothing seen yet: the static prior.
+  GroundPrior p = tracker.prior(0);
+  EXPECT_TRUE(p.pitch_roll.isZero());
+  EXPECT_NEAR(p.covariance(0, 0), static_var, 1e-15);
+
+  GroundFit fit;
+  fit.pitch_rad = 0.01;
+  fit.roll_rad = -0.004;
+  fit.covariance = core::Mat2::Identity() * std::pow(0.2 * kDeg, 2);
+  tracker.update(fit, core::kNsPerSecond);
+  const GroundPrior soon = tracker.prior(core::kNsPerSecond + 50 * core::kNsPerMillisecond);
+  const GroundPrior later = tracker.prior(core::kNsPerSecond + 300 * core::kNsPerMillisecond);
+  EXPECT_DOUBLE_EQ(soon.pitch_roll.x(), 0.01);
+  EXPECT_DOUBLE_EQ(soon.pitch_roll.y(), -0.004);
+  const double walk = std::pow(o.tilt_walk_deg_per_sqrt_s * kDeg, 2);
+  EXPECT_NEAR(soon.covariance(0, 0), fit.covariance(0, 0) + walk * 0.05, 1e-12);
+  EXPECT_GT(later.covariance(0, 0), soon.covariance(0, 0));
+  // Long after, the old fit knows nothing the static prior does not.
+  const GroundPrior stale = tracker.prior(100 * core::kNsPerSecond);
+  EXPECT_TRUE(stale.pitch_roll.isZero());
+  // Time going backwards (a new recording): start over.
+  tracker.update(fit, 0);
+  EXPECT_DOUBLE_EQ(tracker.prior(core::kNsPerMillisecond).pitch_roll.x(), 0.01);
+  tracker.reset();
+  EXPECT_TRUE(tracker.prior(core::kNsPerMillisecond).pitch_roll.isZero());
+}
+
+}  // namespace
+}  // namespace conesight::mono
