@@ -78,12 +78,27 @@ TEST_F(OracleEval, ExactKeypointsGiveCentimetreMonoErrors) {
   o.outlier_fraction = 0;
   o.box_jitter = 0;
   o.max_distance_m = 20;
+  // Exact keypoints are told as such (sigma 0.05 px), or the ground fit's tilt prior, weighed
+  // against 1 px of assumed noise, would pull the plane by a few percent of the body's pitch.
+  o.pnp.keypoint_sigma_px = 0.05;
   const DepthEvalReport r = evaluate_depth_oracle(rec, o);
   ASSERT_GT(r.mono.cones.size(), 20u);
   EXPECT_EQ(r.mono.failed, 0);
+  EXPECT_GT(r.ground_fits, 0);
   // Labels are the exact silhouette points; PnP's planar model differs from them by the
-  // curvature of the body (millimetres), so errors stay at the centimetre level.
-  for (const auto& c : r.mono.cones) EXPECT_LT(c.error_m, 0.05) << c.distance_m << " m";
+  // curvature of the body (millimetres, the silhouette of a cone seen from above lies a few
+  // millimetres in front of its axis), so each cone on its own is found to centimetres.
+  ASSERT_EQ(r.mono_without_ground_fit.cones.size(), r.mono.cones.size());
+  for (const auto& c : r.mono_without_ground_fit.cones)
+    EXPECT_LT(c.error_m, 0.05) << c.distance_m << " m, without the ground fit";
+  // On the fitted ground the same millimetres tilt the plane by up to ~0.1 deg, which moves a
+  // foot point by D^2 / h * 0.0017 rad (h = 1.2 m): 0.001 D^2 on top of the centimetres.
+  for (const auto& c : r.mono.cones)
+    EXPECT_LT(c.error_m, 0.05 + 0.001 * c.distance_m * c.distance_m) << c.distance_m << " m";
+  for (const auto& g : r.ground_fit_frames) {
+    EXPECT_NEAR(g.pitch_deg, g.true_pitch_deg, 0.15) << "frame " << g.frame;
+    EXPECT_NEAR(g.roll_deg, g.true_roll_deg, 0.15) << "frame " << g.frame;
+  }
 }
 
 TEST_F(OracleEval, DefaultNoiseMeetsTheStereoRequirementAndMonoPhysics) {
@@ -98,6 +113,17 @@ TEST_F(OracleEval, DefaultNoiseMeetsTheStereoRequirementAndMonoPhysics) {
   // the scale is about D^2 sigma / (f sqrt(sum of squared keypoint offsets)), 0.13 m rms at
   // 5 m; the mean absolute error below 6 m must stay under that bound.
   EXPECT_LE(mean_error(r.mono, 0, 6), 0.13);
+  // The ground fit: a cone's foot on a known plane is ~h / sqrt(S) = 12x more precise than its
+  // scale, and the plane (pitch to ~0.3 deg from ~10 cones) costs part of that: at 6-20 m the
+  // error must fall to well under 0.6 of the per-cone error.
+  EXPECT_LT(mean_error(r.mono, 6, 20), 0.6 * mean_error(r.mono_without_ground_fit, 6, 20));
+  ASSERT_FALSE(r.ground_fit_frames.empty());
+  double se = 0;
+  for (const auto& g : r.ground_fit_frames) {
+    ASSERT_TRUE(g.has_truth);
+    se += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+  }
+  EXPECT_LT(std::sqrt(se / r.ground_fit_frames.size()), 0.5);  // deg
   const nlohmann::json j = to_json(r);
   ASSERT_TRUE(j["mono"]["bins"].is_array());
   for (const auto& b : j["stereo"]["bins"])
@@ -114,7 +140,8 @@ TEST_F(OracleEval, LeaveOneOutRetryCutsTheErrorOfOutlierCones) {
   o.outlier_min = 0.3;
   o.outlier_max = 0.5;
   const DepthEvalReport r = evaluate_depth_oracle(rec, o);
-  const double with = mean_error(r.mono, 0, 8, true);
+  // The retry is per cone: compare the per-cone solutions with and without it.
+  const double with = mean_error(r.mono_without_ground_fit, 0, 8, true);
   const double without = mean_error(r.mono_without_retry, 0, 8, true);
   ASSERT_GT(with, 0);
   EXPECT_LT(with, 0.6 * without);
