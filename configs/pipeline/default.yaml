@@ -25,7 +25,7 @@ mono:
   keypoint_margin: 0.2
   keypoint_threads: 1
   max_range_m: 8
-  outside_stereo_max_range_m: 20
+  outside_stereo_max_range_m: 22
   stereo_view_margin_px: 10
   min_box_height_px: 10
   max_reprojection_px: 6
@@ -38,6 +38,15 @@ mono:
     keypoint_sigma_px: 1
     max_tilt_deg: 25
     ground_tolerance_m: 0.15
+  ground_fit: true
+  ground:
+    prior_sigma_deg: 1.5
+    max_tilt_deg: 5
+    min_cones: 2
+    huber_px: 2
+    cone_misfit_px: 4
+    max_fit_range_m: 25
+    tilt_walk_deg_per_sqrt_s: 1.5
 stereo:
   enabled: true
   max_range_m: 30

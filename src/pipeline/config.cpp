@@ -56,6 +56,14 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.pnp.keypoint_sigma_px", o.mono.pnp.keypoint_sigma_px);
   f("mono.pnp.max_tilt_deg", o.mono.pnp.max_tilt_deg);
   f("mono.pnp.ground_tolerance_m", o.mono.pnp.ground_tolerance_m);
+  f("mono.ground_fit", o.mono.ground_fit);
+  f("mono.ground.prior_sigma_deg", o.mono.ground.prior_sigma_deg);
+  f("mono.ground.max_tilt_deg", o.mono.ground.max_tilt_deg);
+  f("mono.ground.min_cones", o.mono.ground.min_cones);
+  f("mono.ground.huber_px", o.mono.ground.huber_px);
+  f("mono.ground.cone_misfit_px", o.mono.ground.cone_misfit_px);
+  f("mono.ground.max_fit_range_m", o.mono.ground.max_fit_range_m);
+  f("mono.ground.tilt_walk_deg_per_sqrt_s", o.mono.ground.tilt_walk_deg_per_sqrt_s);
   f("stereo.enabled", o.stereo.enabled);
   f("stereo.max_range_m", o.stereo.max_range_m);
   f("stereo.min_box_height_px", o.stereo.min_box_height_px);
@@ -212,6 +220,7 @@ std::string DetectOptions::validate() const {
 std::string MonoPipelineOptions::validate() const {
   if (std::string why = keypoints.validate(); !why.empty()) return "mono.keypoint_" + why;
   if (std::string why = pnp.validate(); !why.empty()) return "mono.pnp." + why;
+  if (std::string why = ground.validate(); !why.empty()) return "mono.ground." + why;
   if (!(max_range_m > 0)) return "mono.max_range_m: must be positive";
   if (!(outside_stereo_max_range_m >= max_range_m))
     return "mono.outside_stereo_max_range_m: must be at least mono.max_range_m";

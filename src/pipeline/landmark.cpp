@@ -157,6 +157,10 @@ nlohmann::json frame_to_json(const FrameResult& f) {
         {"total", t.total}}},
       {"warnings", f.warnings}};
   out["rejected"] = {{"mono", mono_rejected}, {"stereo", stereo_rejected}};
+  if (f.ground_cones > 0)
+    out["ground"] = {{"cones", f.ground_cones},
+                     {"pitch_deg", f.ground_pitch_rad * 180 / M_PI},
+                     {"roll_deg", f.ground_roll_rad * 180 / M_PI}};
   return out;
 }
 

@@ -62,6 +62,8 @@ struct Pipeline::Impl {
   bool mono_on = false, stereo_on = false;
   core::CameraModel mono_camera;
   std::unique_ptr<mono::PnpLocalizer> pnp;
+  std::unique_ptr<mono::GroundFitter> ground;
+  std::unique_ptr<mono::GroundTracker> ground_tracker;
   DetectorView mono_view, stereo_view;
 
   std::unique_ptr<stereo::StereoRectifier> rectifier;
@@ -212,6 +214,12 @@ Pipeline::Pipeline(const core::Rig& rig, const PipelineOptions& options, Pipelin
     m.mono_camera = cfg.model();
     m.pnp =
         std::make_unique<mono::PnpLocalizer>(m.mono_camera, cfg.T_vehicle_camera, options.mono.pnp);
+    if (options.mono.ground_fit) {
+      mono::GroundFitOptions g = options.mono.ground;
+      g.keypoint_sigma_px = options.mono.pnp.keypoint_sigma_px;
+      m.ground = std::make_unique<mono::GroundFitter>(m.mono_camera, cfg.T_vehicle_camera, g);
+      m.ground_tracker = std::make_unique<mono::GroundTracker>(g);
+    }
   }
   if (!m.mono_on && !m.stereo_on)
     throw core::ConfigError("pipeline", "mono.enabled",
@@ -370,6 +378,10 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     }
     r.timing.keypoints = ms_since(t_kp);
     const auto t_pnp = Clock::now();
+    // Each cone on its own first, then all of them with the frame's ground plane.
+    std::vector<std::size_t> solved;  // into boxes
+    std::vector<mono::ConeObservation> observations;
+    std::vector<mono::ConeEstimate> estimates;
     for (std::size_t i = 0; i < kps.size() && i < boxes.size(); ++i) {
       if (!kps[i].ok()) {
         ++r.mono_rejected["keypoints"];
@@ -379,24 +391,46 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
       obs.cone_class = used[i]->cone_class;
       for (int k = 0; k < core::kNumKeypoints; ++k) obs.keypoints[k] = kps[i]->points[k];
       const auto est = m.pnp->localize(obs);
+      if (!est.ok()) {
+        ++r.mono_rejected["pnp"];
+        continue;
+      }
+      if (est->reprojection_error_px > m.options.mono.max_reprojection_px) {
+        ++r.mono_rejected["reprojection"];
+        continue;
+      }
+      solved.push_back(i);
+      observations.push_back(obs);
+      estimates.push_back(*est);
+    }
+    if (m.ground && !estimates.empty()) {
+      const auto fit =
+          m.ground->fit(observations, estimates, m.ground_tracker->prior(frame.stereo_stamp_ns));
+      if (fit.ok()) {
+        m.ground_tracker->update(*fit, frame.stereo_stamp_ns);
+        estimates = fit->cones;
+        r.ground_pitch_rad = fit->pitch_rad;
+        r.ground_roll_rad = fit->roll_rad;
+        r.ground_cones = fit->cones_used;
+      }
+    }
+    for (std::size_t j = 0; j < solved.size(); ++j) {
+      const std::size_t i = solved[j];
+      const mono::ConeEstimate& est = estimates[j];
       const char* why = nullptr;
-      if (!est.ok())
-        why = "pnp";
-      else if (est->reprojection_error_px > m.options.mono.max_reprojection_px)
-        why = "reprojection";
-      else if (m.options.mono.reject_implausible && (est->tilted || est->below_ground))
+      if (m.options.mono.reject_implausible && (est.tilted || est.below_ground))
         why = "implausible";
-      else if (est->p_cone_in_camera.norm() > m.options.mono.outside_stereo_max_range_m)
+      else if (est.p_cone_in_camera.norm() > m.options.mono.outside_stereo_max_range_m)
         why = "range";
       if (why != nullptr) {
         ++r.mono_rejected[why];
         continue;
       }
-      const double range = est->p_cone_in_camera.norm();
+      const double range = est.p_cone_in_camera.norm();
       ConeMeasurement cm;
-      cm.cone_class = obs.cone_class;
-      cm.p_cone_in_vehicle = est->p_cone_in_vehicle;
-      cm.covariance_vehicle = est->covariance_vehicle;
+      cm.cone_class = observations[j].cone_class;
+      cm.p_cone_in_vehicle = est.p_cone_in_vehicle;
+      cm.covariance_vehicle = est.covariance_vehicle;
       cm.confidence = used[i]->score;
       cm.range_m = range;
       cm.box = boxes[i];

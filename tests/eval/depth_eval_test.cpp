@@ -4,7 +4,6 @@
 #include "conesight/eval/depth_eval.h"
 
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <filesystem>

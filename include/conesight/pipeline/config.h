@@ -10,6 +10,7 @@
 
 #include "conesight/detect/detector.h"
 #include "conesight/keypoints/keypoint_detector.h"
+#include "conesight/mono/ground_fit.h"
 #include "conesight/mono/pnp.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
@@ -71,15 +72,23 @@ struct MonoPipelineOptions {
     return k;
   }();
   mono::PnpOptions pnp;
+  /// Fit each frame's mono cones jointly with their ground plane and the body's pitch and roll
+  /// (mono::GroundFitter, carried between frames by mono::GroundTracker): a cone's foot on
+  /// the plane is far more precise than its size (docs/localization.md). With fewer than
+  /// `ground.min_cones` cones, or a failed fit, each cone keeps its own solution.
+  bool ground_fit = true;
+  mono::GroundFitOptions ground;  ///< its keypoint_sigma_px is pnp.keypoint_sigma_px
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
   /// stereo everywhere and above 0.3 m mean error beyond 8 m with oracle keypoints
   /// (docs/localization.md), m.
   double max_range_m = 8.0;
   /// Outside the stereo camera's view (its image plus `stereo_view_margin_px`), mono serves
-  /// cones up to this distance: nothing else sees them, and with the networks in the loop the
-  /// mono-only error stayed below 0.4 m up to 20 m on the demo lap (docs/pipeline.md), m.
-  double outside_stereo_max_range_m = 20.0;
+  /// cones up to this distance from the mono camera: nothing else sees them. 22 m to serve
+  /// cones out to 20 m, whose estimates overshoot by up to ~2 sigma (0.25-0.5 m mean error at
+  /// 18-20 m with the ground fit): a gate at 20 m dropped 15 of the demo lap's 171 mono-only
+  /// cones at 18-20 m (docs/pipeline.md), m.
+  double outside_stereo_max_range_m = 22.0;
   /// A mono cone counts as seen by the stereo camera when the middle of its body projects
   /// into the stereo-left image at least this far from its edges (cones cut by the edge are
   /// often missed by the stereo pipeline), stereo-left pixels.

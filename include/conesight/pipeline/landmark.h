@@ -87,6 +87,10 @@ struct FrameResult {
   std::vector<Landmark> landmarks;      ///< merged output
   int mono_detections = 0;              ///< detector boxes in the mono image
   int stereo_detections = 0;            ///< detector boxes in the stereo-left image
+  /// The mono ground fit of this frame (mono.ground_fit): cones that decided the plane, 0 when
+  /// there was no fit; the body's pitch and roll it found (rad, pitch > 0 nose down).
+  int ground_cones = 0;
+  double ground_pitch_rad = 0, ground_roll_rad = 0;
   /// Why mono boxes gave no cone: "small" (below min_box_height_px), "keypoints" (keypoint
   /// stage failed), "pnp" (no pose), "reprojection" (above max_reprojection_px),
   /// "implausible" (tilted or below ground), "range" (beyond outside_stereo_max_range_m),
