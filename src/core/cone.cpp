@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <limits>
 #include <string>
 
 namespace conesight::core {
@@ -77,6 +79,15 @@ double ConeGeometry::radius_at(double z) const {
   return body_radius_bottom + t * (body_radius_top - body_radius_bottom);
 }
 
+double ConeGeometry::silhouette_cos(double rho, double eye_height) const {
+  // The body is r(z) = r0 - k z; a sight line from the eye touches it where the surface normal
+  // (cos phi, sin phi, k) is orthogonal to it, which gives rho cos(d) = r0 - k eye_height.
+  const double k = (body_radius_bottom - body_radius_top) / (top_height - base_thickness);
+  const double c = body_radius_bottom + k * base_thickness - k * eye_height;
+  if (!(rho > 1e-9) || std::abs(c) >= rho) return std::numeric_limits<double>::quiet_NaN();
+  return c / rho;
+}
+
 const ConeGeometry& cone_geometry(ConeClass c) {
   static const ConeGeometry kBlueYellow = make_small({{0.12, 0.20}});
   static const ConeGeometry kOrange = make_small({{0.10, 0.14}, {0.19, 0.23}});
@@ -108,9 +119,23 @@ std::array<Vec3, kNumKeypoints> cone_keypoints(ConeClass c) {
   const double r_top = g.radius_at(z_mid_top);
   const double r_bot = g.radius_at(z_mid_bot);
   const double r_base = g.radius_at(z_bot);
-  return {Vec3(0, 0, g.top_height),  Vec3(-r_top, 0, z_mid_top), Vec3(r_top, 0, z_mid_top),
+  return {Vec3(0, 0, g.top_height),   Vec3(-r_top, 0, z_mid_top), Vec3(r_top, 0, z_mid_top),
           Vec3(-r_bot, 0, z_mid_bot), Vec3(r_bot, 0, z_mid_bot),  Vec3(-r_base, 0, z_bot),
           Vec3(r_base, 0, z_bot)};
+}
+
+std::array<Vec3, kNumKeypoints> cone_keypoints_seen_from(ConeClass c, double rho,
+                                                         double eye_height) {
+  std::array<Vec3, kNumKeypoints> k = cone_keypoints(c);
+  const double cos_d = cone_geometry(c).silhouette_cos(rho, eye_height);
+  if (!std::isfinite(cos_d)) return k;
+  const double sin_d = std::sqrt(1.0 - cos_d * cos_d);
+  // The eye is at angle -90 deg (on -y); the generators at -90 +- d.
+  for (int i = 1; i < kNumKeypoints; ++i) {
+    const double r = std::abs(k[i].x());
+    k[i] = Vec3(k[i].x() < 0 ? -r * sin_d : r * sin_d, -r * cos_d, k[i].z());
+  }
+  return k;
 }
 
 }  // namespace conesight::core

@@ -28,6 +28,7 @@ Mat3 R_vehicle_ground(double pitch, double roll) {
 struct FitCone {
   int index = -1;  // into the inputs
   std::vector<cv::Point3d> model;
+  const core::ConeGeometry* shape = nullptr;
   std::vector<Vec2> image;  // normalised
   Vec2 s = Vec2::Zero();    // position on the ground, m
   bool decides = false;     // takes part in the plane
@@ -50,7 +51,7 @@ bool residuals(const Problem& P, const FitCone& c, const Vec4& q, Eigen::VectorX
   const Mat3 Rvg = R_vehicle_ground(q(2), q(3));
   const Vec3 p_c = P.T_camera_vehicle * (Rvg * Vec3(q(0), q(1), 0));
   const Vec3 up_c = P.T_camera_vehicle.linear() * Rvg.col(2);
-  detail::upright_points(c.model, p_c, up_c, pts);
+  detail::upright_points(c.model, p_c, up_c, pts, c.shape);
   const int n = static_cast<int>(c.image.size());
   r.resize(2 * n);
   for (int i = 0; i < n; ++i) {
@@ -130,6 +131,7 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
     FitCone c;
     c.index = static_cast<int>(i);
     const auto model = core::cone_keypoints(obs.cone_class);
+    c.shape = &core::cone_geometry(obs.cone_class);
     for (int k = 0; k < core::kNumKeypoints; ++k) {
       const Vec2& p = obs.keypoints[k];
       if (!obs.valid[k] || !p.allFinite()) continue;

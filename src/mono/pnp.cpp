@@ -47,12 +47,13 @@ struct UprightFit {
 // Gauss-Newton on the 3 coordinates of the base centre (normalised image coordinates, residuals
 // scaled to pixels by fx). Converges in a few iterations from the free PnP's position.
 std::optional<UprightFit> fit_upright(const std::vector<cv::Point3d>& model,
+                                      const core::ConeGeometry* shape,
                                       const std::vector<cv::Point2d>& image, const Vec3& up_c,
                                       Vec3 t, double fx) {
   const int n = static_cast<int>(model.size());
   std::vector<Vec3> pts;
   auto residuals = [&](const Vec3& tt, Eigen::VectorXd& r) {
-    upright_points(model, tt, up_c, pts);
+    upright_points(model, tt, up_c, pts, shape);
     r.resize(2 * n);
     for (int i = 0; i < n; ++i) {
       if (pts[i].z() < 1e-3) return false;
@@ -278,10 +279,14 @@ core::Result<ConeEstimate> PnpLocalizer::localize(const ConeObservation& obs) co
     // follows from their spread in the image; this needs no 6-DoF solve.
     const Vec3 up_c = R_vehicle_camera.transpose() * Vec3::UnitZ();
     const Vec3 t0 = scale_init(object, image, up_c);
+    const core::ConeGeometry* shape =
+        options_.silhouette_model ? &core::cone_geometry(obs.cone_class) : nullptr;
     int upright_at = -1;
     upright = fit_with_retry(
         object, image, options_.retry_threshold_px,
-        [&](const auto& obj, const auto& img) { return fit_upright(obj, img, up_c, t0, fx); },
+        [&](const auto& obj, const auto& img) {
+          return fit_upright(obj, shape, img, up_c, t0, fx);
+        },
         upright_at);
     const int upright_dropped = upright_at >= 0 ? used[upright_at] : -1;
     if (upright) {

@@ -21,8 +21,16 @@ constexpr double kDeg = M_PI / 180.0;
 
 // Sub-stream keys, so that each random decision has its own stream and adding one does not
 // shift the others.
-enum StreamKey : std::uint64_t { kTrackStream = 1, kWorldStream, kClockStream, kMountStream,
-                                 kSensorStream, kNoiseStream, kCarBodyStream, kMeterStream };
+enum StreamKey : std::uint64_t {
+  kTrackStream = 1,
+  kWorldStream,
+  kClockStream,
+  kMountStream,
+  kSensorStream,
+  kNoiseStream,
+  kCarBodyStream,
+  kMeterStream
+};
 
 // The whole rig moves together on its mount: height and pitch jitter keep the baseline exact.
 core::Rig randomize_mount(core::Rig rig, const SimulatorOptions& o) {
@@ -37,7 +45,8 @@ core::Rig randomize_mount(core::Rig rig, const SimulatorOptions& o) {
   delta.linear() = core::rotation_from_rpy(0, dpitch, 0);
   Transform to_pivot = Transform::Identity();
   to_pivot.translation() = -pivot;
-  for (auto& [name, cam] : rig.cameras) cam.T_vehicle_camera = delta * to_pivot * cam.T_vehicle_camera;
+  for (auto& [name, cam] : rig.cameras)
+    cam.T_vehicle_camera = delta * to_pivot * cam.T_vehicle_camera;
   return rig;
 }
 
@@ -63,14 +72,11 @@ std::vector<Vec3> cone_outline(const core::ConeGeometry& g) {
 // is constant along each generator, so the silhouette is two straight lines: the condition
 // n(phi) . (P - eye) = 0 reduces to eye_u cos(phi) + eye_v sin(phi) = r0 + k z0 - k eye_z,
 // independent of the height.
-bool silhouette_angles(const core::ConeGeometry& g, const Vec3& eye, double& phi_a,
-                       double& phi_b) {
-  const double k = (g.body_radius_bottom - g.body_radius_top) / (g.top_height - g.base_thickness);
-  const double c = g.body_radius_bottom + k * g.base_thickness - k * eye.z();
-  const double rho = std::hypot(eye.x(), eye.y());
-  if (rho < 1e-9 || std::abs(c) >= rho) return false;  // looking down the axis
+bool silhouette_angles(const core::ConeGeometry& g, const Vec3& eye, double& phi_a, double& phi_b) {
+  const double cos_d = g.silhouette_cos(std::hypot(eye.x(), eye.y()), eye.z());
+  if (!std::isfinite(cos_d)) return false;  // looking down the axis
   const double psi = std::atan2(eye.y(), eye.x());
-  const double d = std::acos(c / rho);
+  const double d = std::acos(cos_d);
   phi_a = psi + d;
   phi_b = psi - d;
   return true;
@@ -94,8 +100,7 @@ bool id_near(const cv::Mat& ids, const Vec2& px, int id) {
   for (int dv = -1; dv <= 1; ++dv)
     for (int du = -1; du <= 1; ++du) {
       const int x = u + du, y = v + dv;
-      if (x >= 0 && y >= 0 && x < ids.cols && y < ids.rows && ids.at<int>(y, x) == id)
-        return true;
+      if (x >= 0 && y >= 0 && x < ids.cols && y < ids.rows && ids.at<int>(y, x) == id) return true;
     }
   return false;
 }
@@ -189,9 +194,9 @@ void Simulator::Impl::meter_exposure() {
     const bool stereo = name == rig.stereo.left || name == rig.stereo.right;
     const std::string group = stereo ? "stereo" : name;
     if (factor.count(group)) continue;
-    const double target = std::clamp(options.exposure_target_grey *
-                                         std::exp(rng.normal(0.0, options.exposure_metering_error)),
-                                     40.0, 220.0);
+    const double target = std::clamp(
+        options.exposure_target_grey * std::exp(rng.normal(0.0, options.exposure_metering_error)),
+        40.0, 220.0);
     RenderRequest req;
     req.camera = cfg.model().scaled(0.25);
     req.T_world_camera = vehicle.T_world_vehicle * cfg.T_vehicle_camera;
@@ -315,8 +320,9 @@ core::ImageLabels Simulator::Impl::label(const CameraFrame& frame, const RenderO
     }
     labels.cones.push_back(l);
   }
-  std::sort(labels.cones.begin(), labels.cones.end(),
-            [](const core::ConeLabel& a, const core::ConeLabel& b) { return a.cone_id < b.cone_id; });
+  std::sort(
+      labels.cones.begin(), labels.cones.end(),
+      [](const core::ConeLabel& a, const core::ConeLabel& b) { return a.cone_id < b.cone_id; });
   return labels;
 }
 

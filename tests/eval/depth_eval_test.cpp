@@ -84,19 +84,16 @@ TEST_F(OracleEval, ExactKeypointsGiveCentimetreMonoErrors) {
   ASSERT_GT(r.mono.cones.size(), 20u);
   EXPECT_EQ(r.mono.failed, 0);
   EXPECT_GT(r.ground_fits, 0);
-  // Labels are the exact silhouette points; PnP's planar model differs from them by the
-  // curvature of the body (millimetres, the silhouette of a cone seen from above lies a few
-  // millimetres in front of its axis), so each cone on its own is found to centimetres.
+  // Labels are the exact silhouette points and PnP models them (the silhouette seen from the
+  // camera), so each cone on its own and all of them on the fitted ground are found to the
+  // centimetre, and the ground's tilt to a few hundredths of a degree.
   ASSERT_EQ(r.mono_without_ground_fit.cones.size(), r.mono.cones.size());
   for (const auto& c : r.mono_without_ground_fit.cones)
-    EXPECT_LT(c.error_m, 0.05) << c.distance_m << " m, without the ground fit";
-  // On the fitted ground the same millimetres tilt the plane by up to ~0.1 deg, which moves a
-  // foot point by D^2 / h * 0.0017 rad (h = 1.2 m): 0.001 D^2 on top of the centimetres.
-  for (const auto& c : r.mono.cones)
-    EXPECT_LT(c.error_m, 0.05 + 0.001 * c.distance_m * c.distance_m) << c.distance_m << " m";
+    EXPECT_LT(c.error_m, 0.03) << c.distance_m << " m, without the ground fit";
+  for (const auto& c : r.mono.cones) EXPECT_LT(c.error_m, 0.03) << c.distance_m << " m";
   for (const auto& g : r.ground_fit_frames) {
-    EXPECT_NEAR(g.pitch_deg, g.true_pitch_deg, 0.15) << "frame " << g.frame;
-    EXPECT_NEAR(g.roll_deg, g.true_roll_deg, 0.15) << "frame " << g.frame;
+    EXPECT_NEAR(g.pitch_deg, g.true_pitch_deg, 0.03) << "frame " << g.frame;
+    EXPECT_NEAR(g.roll_deg, g.true_roll_deg, 0.03) << "frame " << g.frame;
   }
 }
 

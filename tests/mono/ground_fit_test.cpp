@@ -45,12 +45,15 @@ Frame make_frame(const MonoRig& s, double pitch, double roll, double noise_px, c
     for (double y : {-1.6, 1.6}) {
       const Vec3 base = R_vehicle_ground * Vec3(x, y + 0.1 * x, 0);
       Vec3 away = base - eye;
+      const double eye_height = -away.dot(up);
       away -= away.dot(up) * up;
+      const double rho = away.norm();
       away.normalize();
       const Vec3 right = away.cross(up);
       ConeObservation obs;
       obs.cone_class = y < 0 ? core::ConeClass::kYellow : core::ConeClass::kBlue;
-      const auto model = core::cone_keypoints(obs.cone_class);
+      // Where the camera sees them: the body's points on its silhouette.
+      const auto model = core::cone_keypoints_seen_from(obs.cone_class, rho, eye_height);
       for (int k = 0; k < core::kNumKeypoints; ++k) {
         const Vec3 p = base + right * model[k].x() + away * model[k].y() + up * model[k].z();
         obs.keypoints[k] =

@@ -32,9 +32,9 @@ struct Stripe {
 /// Geometry of one cone type. The cone frame has its origin on the ground at the centre of
 /// the base plate, z up along the cone's axis.
 struct ConeGeometry {
-  double base_width = 0.0;      ///< side of the square base plate, m
-  double base_thickness = 0.0;  ///< height of the base plate, m
-  double height = 0.0;          ///< overall height (ground to apex), m
+  double base_width = 0.0;          ///< side of the square base plate, m
+  double base_thickness = 0.0;      ///< height of the base plate, m
+  double height = 0.0;              ///< overall height (ground to apex), m
   double body_radius_bottom = 0.0;  ///< radius of the body where it meets the plate, m
   double body_radius_top = 0.0;     ///< radius of the blunt top, m
   double top_height = 0.0;          ///< height of the blunt top's flat, m (apex keypoint)
@@ -42,6 +42,13 @@ struct ConeGeometry {
 
   /// Radius of the body at height z (0 outside the body).
   double radius_at(double z) const;
+
+  /// Where the body's silhouette lies seen from an eye `rho` metres from the axis and
+  /// `eye_height` metres above the cone's ground (both in the cone's frame): the sight lines
+  /// touch the body along the generators at +-d around the direction to the eye, and this
+  /// returns cos(d). Near 0 from afar at the cone's height; negative from above (the
+  /// silhouette then lies behind the axis plane). NaN when the eye looks down the axis.
+  double silhouette_cos(double rho, double eye_height) const;
 };
 
 /// Geometry of a class: small (228 x 228 x 325 mm) or large (285 x 285 x 505 mm).
@@ -61,5 +68,13 @@ std::string_view keypoint_name(int index);
 /// y = 0 (the silhouette seen from afar): apex, stripe-band corners (top of the upper band,
 /// bottom of the lower band) and the base of the body. Units: metres.
 std::array<Vec3, kNumKeypoints> cone_keypoints(ConeClass c);
+
+/// The same keypoints where a camera really sees them: the body's points on the silhouette
+/// for an eye `rho` metres from the axis and `eye_height` above the ground (same frame as
+/// `cone_keypoints`, the eye on the -y side). Seen from 1.2 m up at 5 m they lie ~1 cm behind
+/// the plane y = 0, which tilts a fitted ground by ~0.05 deg if ignored. Falls back to
+/// `cone_keypoints` when the eye looks down the axis.
+std::array<Vec3, kNumKeypoints> cone_keypoints_seen_from(ConeClass c, double rho,
+                                                         double eye_height);
 
 }  // namespace conesight::core

@@ -27,7 +27,11 @@ struct PnpOptions {
   /// tilt, which the 7 nearly coplanar points hardly constrain. The free solution still
   /// decides the plausibility flags (tilted, below ground).
   bool assume_upright = true;
-  bool refine = true;                ///< Levenberg-Marquardt refinement after the solver
+  /// In the upright solve, model the body's keypoints where the camera sees the silhouette
+  /// (`core::cone_keypoints_seen_from`) instead of in the plane through the axis: from 1.2 m
+  /// up they lie up to ~1 cm behind it, which matters once the ground plane is fitted.
+  bool silhouette_model = true;
+  bool refine = true;  ///< Levenberg-Marquardt refinement after the solver
   /// RMS reprojection error (pixels of the input image) above which the leave-one-out subsets
   /// are tried, as in the paper.
   double retry_threshold_px = 2.0;
@@ -48,17 +52,17 @@ struct ConeObservation {
 
 /// A localised cone.
 struct ConeEstimate {
-  core::Vec3 p_cone_in_camera{0, 0, 0};   ///< base centre, optical frame, m
-  core::Vec3 p_cone_in_vehicle{0, 0, 0};  ///< base centre, vehicle frame, m
+  core::Vec3 p_cone_in_camera{0, 0, 0};                ///< base centre, optical frame, m
+  core::Vec3 p_cone_in_vehicle{0, 0, 0};               ///< base centre, vehicle frame, m
   core::Mat3 covariance_camera = core::Mat3::Zero();   ///< of p_cone_in_camera, m^2
   core::Mat3 covariance_vehicle = core::Mat3::Zero();  ///< of p_cone_in_vehicle, m^2
-  double reprojection_error_px = 0;       ///< RMS over the keypoints used
-  int dropped_keypoint = -1;              ///< index left out by the retry, -1 if none
+  double reprojection_error_px = 0;                    ///< RMS over the keypoints used
+  int dropped_keypoint = -1;                           ///< index left out by the retry, -1 if none
   int keypoints_used = 0;
-  double tilt_deg = 0;                    ///< free PnP's cone axis from the vehicle's vertical
-  bool upright_model = false;             ///< the position comes from the upright solve
-  bool below_ground = false;              ///< implausible: base under the ground
-  bool tilted = false;                    ///< implausible for a standing cone
+  double tilt_deg = 0;         ///< free PnP's cone axis from the vehicle's vertical
+  bool upright_model = false;  ///< the position comes from the upright solve
+  bool below_ground = false;   ///< implausible: base under the ground
+  bool tilted = false;         ///< implausible for a standing cone
 };
 
 /// Localises cones seen by one camera. Immutable after construction; thread-safe.
