@@ -21,8 +21,8 @@ mono::ConeObservation observe(const core::CameraModel& cam, const core::Transfor
   mono::ConeObservation obs;
   const auto model = core::cone_keypoints(obs.cone_class);
   for (int i = 0; i < core::kNumKeypoints; ++i)
-    obs.keypoints[i] = *cam.project(
-        T.inverse() * (p + right * model[i].x() + core::Vec3::UnitZ() * model[i].z()));
+    obs.keypoints[i] =
+        *cam.project(T.inverse() * (p + right * model[i].x() + core::Vec3::UnitZ() * model[i].z()));
   return obs;
 }
 
