@@ -9,6 +9,7 @@
 
 #include "conesight/core/random.h"
 #include "conesight/core/rig.h"
+#include "standing_cone.h"
 
 namespace conesight::mono {
 namespace {
@@ -23,42 +24,21 @@ struct Frame {
   std::vector<Vec3> p_true_vehicle;
 };
 
-struct MonoRig {
-  core::CameraModel camera;
-  core::Transform T_vehicle_camera;
-};
-
-MonoRig paper_mono() {
-  const core::Rig rig = core::default_rig();
-  return {rig.camera("mono").model(), rig.camera("mono").T_vehicle_camera};
-}
+using test_support::MonoCamera;
+using test_support::paper_mono;
 
 // A slalom of cones 4..22 m ahead, both sides of the track, on the ground tilted by the body's
 // pitch and roll (as the simulator moves the car), keypoints with Gaussian noise.
-Frame make_frame(const MonoRig& s, double pitch, double roll, double noise_px, core::Rng& rng) {
+Frame make_frame(const MonoCamera& s, double pitch, double roll, double noise_px, core::Rng& rng) {
   const core::Mat3 R_vehicle_ground = core::rotation_from_rpy(roll, pitch, 0).transpose();
-  const core::Transform T_camera_vehicle = s.T_vehicle_camera.inverse();
   const Vec3 up = R_vehicle_ground.col(2);
-  const Vec3 eye = s.T_vehicle_camera.translation();
   Frame f;
   for (double x = 4; x <= 22; x += 3)
     for (double y : {-1.6, 1.6}) {
       const Vec3 base = R_vehicle_ground * Vec3(x, y + 0.1 * x, 0);
-      Vec3 away = base - eye;
-      const double eye_height = -away.dot(up);
-      away -= away.dot(up) * up;
-      const double rho = away.norm();
-      away.normalize();
-      const Vec3 right = away.cross(up);
-      ConeObservation obs;
-      obs.cone_class = y < 0 ? core::ConeClass::kYellow : core::ConeClass::kBlue;
-      // Where the camera sees them: the body's points on its silhouette.
-      const auto model = core::cone_keypoints_seen_from(obs.cone_class, rho, eye_height);
-      for (int k = 0; k < core::kNumKeypoints; ++k) {
-        const Vec3 p = base + right * model[k].x() + away * model[k].y() + up * model[k].z();
-        obs.keypoints[k] =
-            *s.camera.project(T_camera_vehicle * p) + Vec2(rng.normal(), rng.normal()) * noise_px;
-      }
+      ConeObservation obs = test_support::observe_standing(
+          s, y < 0 ? core::ConeClass::kYellow : core::ConeClass::kBlue, base, up);
+      for (auto& k : obs.keypoints) k += Vec2(rng.normal(), rng.normal()) * noise_px;
       f.observations.push_back(obs);
       f.p_true_vehicle.push_back(base);
     }
@@ -76,7 +56,7 @@ std::vector<ConeEstimate> per_cone(const PnpLocalizer& pnp, const Frame& f) {
 }
 
 TEST(GroundFit, ExactKeypointsRecoverTheTiltAndTheCones) {
-  const MonoRig s = paper_mono();
+  const MonoCamera s = paper_mono();
   const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
   // A weak prior: with exact keypoints the geometry alone must give the tilt (the default
   // prior would pull it towards zero by a few percent).
@@ -107,7 +87,7 @@ TEST(GroundFit, NoisyKeypointsBeatEachConeAloneWithinTheReportedUncertainty) {
   // 1 px keypoint noise: a cone alone has ~0.4 m range error at 9 m (docs/localization.md);
   // the cone's foot on a known plane is ~h / sqrt(S) = 12x more precise, so with the plane
   // estimated from 14 cones the far cones must gain at least a factor 2.
-  const MonoRig s = paper_mono();
+  const MonoCamera s = paper_mono();
   PnpOptions po;
   po.retry_threshold_px = 100;
   const PnpLocalizer pnp(s.camera, s.T_vehicle_camera, po);
@@ -138,7 +118,7 @@ TEST(GroundFit, NoisyKeypointsBeatEachConeAloneWithinTheReportedUncertainty) {
 }
 
 TEST(GroundFit, AConeWithWrongKeypointsDoesNotTiltThePlane) {
-  const MonoRig s = paper_mono();
+  const MonoCamera s = paper_mono();
   const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
   GroundFitOptions o;
   o.keypoint_sigma_px = 0.3;
@@ -173,7 +153,7 @@ TEST(GroundFit, AConeWithWrongKeypointsDoesNotTiltThePlane) {
 }
 
 TEST(GroundFit, BadInputFailsWithAReason) {
-  const MonoRig s = paper_mono();
+  const MonoCamera s = paper_mono();
   const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
   const GroundFitter fitter(s.camera, s.T_vehicle_camera);
   core::Rng rng(4);

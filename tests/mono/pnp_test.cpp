@@ -8,6 +8,7 @@
 
 #include "conesight/core/random.h"
 #include "conesight/core/rig.h"
+#include "standing_cone.h"
 
 namespace conesight::mono {
 namespace {
@@ -15,38 +16,12 @@ namespace {
 using core::Vec2;
 using core::Vec3;
 
-struct MonoCamera {
-  core::CameraModel camera;
-  core::Transform T_vehicle_camera;
-};
+using test_support::MonoCamera;
+using test_support::paper_mono;
 
-MonoCamera paper_mono() {
-  const core::Rig rig = core::default_rig();
-  return {rig.camera("mono").model(), rig.camera("mono").T_vehicle_camera};
-}
-
-// Keypoints of a standing cone at (x, y) on the ground in the vehicle frame, as the camera sees
-// them (the simulator's labels: the body's points on its silhouette).
+// Keypoints of a standing cone at (x, y) on the ground in the vehicle frame.
 ConeObservation observe(const MonoCamera& s, core::ConeClass c, double x, double y) {
-  const Vec3 p_vehicle(x, y, 0);
-  const Vec3 eye = s.T_vehicle_camera.translation();
-  Vec3 away = p_vehicle - eye;
-  const double eye_height = -away.z();
-  away.z() = 0;
-  const double rho = away.norm();
-  away.normalize();
-  const Vec3 up = Vec3::UnitZ();
-  const Vec3 right = away.cross(up);  // viewer's right
-  ConeObservation obs;
-  obs.cone_class = c;
-  // Where the camera sees them: the body's points on its silhouette.
-  const auto model = core::cone_keypoints_seen_from(c, rho, eye_height);
-  const core::Transform T_camera_vehicle = s.T_vehicle_camera.inverse();
-  for (int i = 0; i < core::kNumKeypoints; ++i) {
-    const Vec3 p = p_vehicle + right * model[i].x() + away * model[i].y() + up * model[i].z();
-    obs.keypoints[i] = *s.camera.project(T_camera_vehicle * p);
-  }
-  return obs;
+  return test_support::observe_standing(s, c, Vec3(x, y, 0));
 }
 
 TEST(Pnp, ExactKeypointsRecoverThePositionAtManyDistancesAndBearings) {
