@@ -673,7 +673,7 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_EQ(p.mono_view().binning, 2);
   EXPECT_EQ(p.mono_view().height, p.stereo_view().height);  // one batch
 
-  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0;
+  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0, ground_frames = 0;
   for (int i = 0; i < so.frames; ++i) {
     current = io::frame_record_from_sim(sim.frame(i), rig);
     const auto r = p.process(current);
@@ -685,6 +685,19 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
     }
     mono_cones += static_cast<int>(r->mono.size());
     stereo_cones += static_cast<int>(r->stereo.size());
+    // The frame's ground fit: exact keypoints give the body's true attitude (the tilt prior,
+    // weighed against 1 px of assumed noise, pulls it by a few percent at most).
+    if (r->mono.size() >= 2) {
+      EXPECT_GE(r->ground_cones, 2);
+      ASSERT_TRUE(current.vehicle.has_value());
+      const core::Vec3 rpy = core::rpy_from_rotation(current.vehicle->T_world_vehicle.linear());
+      EXPECT_NEAR(r->ground_pitch_rad, rpy(1), 0.3 * M_PI / 180);
+      EXPECT_NEAR(r->ground_roll_rad, rpy(0), 0.3 * M_PI / 180);
+      ++ground_frames;
+      EXPECT_TRUE(frame_to_json(*r).contains("ground"));
+    } else if (r->ground_cones == 0) {
+      EXPECT_FALSE(frame_to_json(*r).contains("ground"));
+    }
     // Range policy: beyond mono.max_range_m a mono-only cone lies outside the stereo view.
     const core::CameraConfig& left_cfg = rig.camera(rig.stereo.left);
     const core::CameraModel left_cam = left_cfg.model();
@@ -722,6 +735,7 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_GT(checked, 5);
   EXPECT_GT(p.time_statistics().mono_kept, 0);
   EXPECT_GT(mono_far, 0);  // the range rule was exercised
+  EXPECT_GT(ground_frames, 0);
 }
 
 TEST(Pipeline, WithoutAKeypointModelTheMonoPipelineIsOffAndSaysSo) {
