@@ -124,17 +124,20 @@ std::array<Vec3, kNumKeypoints> cone_keypoints(ConeClass c) {
           Vec3(r_base, 0, z_bot)};
 }
 
+Vec3 keypoint_on_silhouette(const Vec3& keypoint, double cos_d) {
+  const double r = std::abs(keypoint.x());
+  if (r < 1e-12) return keypoint;
+  // The eye is at angle -90 deg (on -y); the generators at -90 +- d.
+  const double sin_d = std::sqrt(1.0 - cos_d * cos_d);
+  return Vec3(keypoint.x() < 0 ? -r * sin_d : r * sin_d, -r * cos_d, keypoint.z());
+}
+
 std::array<Vec3, kNumKeypoints> cone_keypoints_seen_from(ConeClass c, double rho,
                                                          double eye_height) {
   std::array<Vec3, kNumKeypoints> k = cone_keypoints(c);
   const double cos_d = cone_geometry(c).silhouette_cos(rho, eye_height);
   if (!std::isfinite(cos_d)) return k;
-  const double sin_d = std::sqrt(1.0 - cos_d * cos_d);
-  // The eye is at angle -90 deg (on -y); the generators at -90 +- d.
-  for (int i = 1; i < kNumKeypoints; ++i) {
-    const double r = std::abs(k[i].x());
-    k[i] = Vec3(k[i].x() < 0 ? -r * sin_d : r * sin_d, -r * cos_d, k[i].z());
-  }
+  for (Vec3& p : k) p = keypoint_on_silhouette(p, cos_d);
   return k;
 }
 

@@ -30,7 +30,6 @@ struct FitCone {
   std::vector<cv::Point3d> model;
   const core::ConeGeometry* shape = nullptr;
   std::vector<Vec2> image;  // normalised
-  Vec2 s = Vec2::Zero();    // position on the ground, m
   bool decides = false;     // takes part in the plane
   // Normal-equation blocks at the last linearisation.
   Mat2 Hss = Mat2::Zero(), Hsg = Mat2::Zero();
@@ -107,10 +106,9 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
   if (observations.size() != estimates.size())
     return core::fail("ground fit: " + std::to_string(observations.size()) + " observations but " +
                       std::to_string(estimates.size()) + " estimates");
-  const auto& K = camera_.intrinsics();
   Problem P;
   P.T_camera_vehicle = T_vehicle_camera_.inverse();
-  P.fx = K.fx;
+  P.fx = camera_.intrinsics().fx;
   P.sigma = options_.keypoint_sigma_px;
   P.huber = options_.huber_px / options_.keypoint_sigma_px;
   const Vec2 prior = belief.pitch_roll;
@@ -124,6 +122,7 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
   Vec2 g = prior;  // (pitch, roll)
   const Mat3 Rgv0 = R_vehicle_ground(g(0), g(1)).transpose();
   std::vector<FitCone> cones;
+  std::vector<Vec2> s;  // each cone's position on the ground, m
   for (std::size_t i = 0; i < observations.size(); ++i) {
     const ConeObservation& obs = observations[i];
     const ConeEstimate& est = estimates[i];
@@ -136,11 +135,11 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
       const Vec2& p = obs.keypoints[k];
       if (!obs.valid[k] || !p.allFinite()) continue;
       c.model.emplace_back(model[k].x(), model[k].y(), model[k].z());
-      c.image.push_back(
-          camera_.undistort_normalized({(p.x() - K.cx) / K.fx, (p.y() - K.cy) / K.fy}));
+      const Vec3 ray = camera_.backproject(p);
+      c.image.push_back(ray.head<2>() / ray.z());
     }
     if (c.image.size() < 3) continue;
-    c.s = (Rgv0 * est.p_cone_in_vehicle).head<2>();
+    s.push_back((Rgv0 * est.p_cone_in_vehicle).head<2>());  // start: its own solution
     c.decides = est.p_cone_in_camera.norm() <= options_.max_fit_range_m;
     cones.push_back(std::move(c));
   }
@@ -188,8 +187,6 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
     return true;
   };
   const std::string behind = "ground fit: a cone lies behind the camera";
-  std::vector<Vec2> s(cones.size());
-  for (std::size_t i = 0; i < cones.size(); ++i) s[i] = cones[i].s;
 
   // Gauss-Newton on (pitch, roll, x_1, y_1, ..., x_n, y_n) with the cones eliminated by the
   // Schur complement (each cone couples only to itself and the plane), damped by halving.

@@ -25,19 +25,13 @@ inline void upright_points(const std::vector<cv::Point3d>& model, const core::Ve
   if (rho < 1e-9) away = core::Vec3::UnitZ();
   away.normalize();
   const core::Vec3 right = away.cross(up_c);
-  double cos_d = std::numeric_limits<double>::quiet_NaN();
-  if (shape != nullptr) cos_d = shape->silhouette_cos(rho, -t.dot(up_c));
-  const bool silhouette = std::isfinite(cos_d);
-  const double sin_d = silhouette ? std::sqrt(1.0 - cos_d * cos_d) : 1.0;
+  const double cos_d = shape != nullptr ? shape->silhouette_cos(rho, -t.dot(up_c))
+                                        : std::numeric_limits<double>::quiet_NaN();
   out.resize(model.size());
   for (std::size_t i = 0; i < model.size(); ++i) {
-    double x = model[i].x, y = model[i].y;
-    if (silhouette && std::abs(x) > 1e-9) {
-      const double r = std::abs(x);
-      x = x < 0 ? -r * sin_d : r * sin_d;
-      y = -r * cos_d;
-    }
-    out[i] = t + right * x + away * y + up_c * model[i].z;
+    core::Vec3 p(model[i].x, model[i].y, model[i].z);
+    if (std::isfinite(cos_d)) p = core::keypoint_on_silhouette(p, cos_d);
+    out[i] = t + right * p.x() + away * p.y() + up_c * p.z();
   }
 }
 

@@ -77,4 +77,9 @@ std::array<Vec3, kNumKeypoints> cone_keypoints(ConeClass c);
 std::array<Vec3, kNumKeypoints> cone_keypoints_seen_from(ConeClass c, double rho,
                                                          double eye_height);
 
+/// One point of `cone_keypoints` moved onto the silhouette whose `ConeGeometry::silhouette_cos`
+/// is `cos_d` (the apex, on the axis, stays). Used by `cone_keypoints_seen_from`, and by PnP on
+/// subsets of the keypoints.
+Vec3 keypoint_on_silhouette(const Vec3& keypoint, double cos_d);
+
 }  // namespace conesight::core

@@ -86,8 +86,8 @@ struct MonoPipelineOptions {
   /// Outside the stereo camera's view (its image plus `stereo_view_margin_px`), mono serves
   /// cones up to this distance from the mono camera: nothing else sees them. 22 m to serve
   /// cones out to 20 m, whose estimates overshoot by up to ~2 sigma (0.25-0.5 m mean error at
-  /// 18-20 m with the ground fit): a gate at 20 m dropped 15 of the demo lap's 171 mono-only
-  /// cones at 18-20 m (docs/pipeline.md), m.
+  /// 18-20 m with the ground fit): with it at 22 m instead of 20 m the demo lap found 153
+  /// instead of 138 of its 171 mono-only cones at 18-20 m (docs/pipeline.md), m.
   double outside_stereo_max_range_m = 22.0;
   /// A mono cone counts as seen by the stereo camera when the middle of its body projects
   /// into the stereo-left image at least this far from its edges (cones cut by the edge are
