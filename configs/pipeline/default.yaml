@@ -73,6 +73,8 @@ stereo:
     disparity_sigma_px: 0.2
     merge_hue_deg: 25
     hue_tolerance_deg: 35
+    hue_sigma_deg: 15
+    box_centre_sigma: 0.2
     refine_disparity: true
 merge:
   gate_m: 0.8

@@ -87,6 +87,8 @@ void for_each_field(Options& o, Visitor&& f) {
   f("stereo.cluster.disparity_sigma_px", o.stereo.cluster.disparity_sigma_px);
   f("stereo.cluster.merge_hue_deg", o.stereo.cluster.merge_hue_deg);
   f("stereo.cluster.hue_tolerance_deg", o.stereo.cluster.hue_tolerance_deg);
+  f("stereo.cluster.hue_sigma_deg", o.stereo.cluster.hue_sigma_deg);
+  f("stereo.cluster.box_centre_sigma", o.stereo.cluster.box_centre_sigma);
   f("stereo.cluster.refine_disparity", o.stereo.cluster.refine_disparity);
   f("merge.gate_m", o.merge.gate_m);
   f("merge.min_sigma_m", o.merge.min_sigma_m);

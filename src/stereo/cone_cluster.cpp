@@ -132,12 +132,13 @@ std::string ClusterOptions::validate() const {
   if (!(disparity_sigma_px > 0)) return "disparity_sigma_px: must be positive";
   if (merge_hue_deg < 0 || merge_hue_deg > 180) return "merge_hue_deg: must be 0..180";
   if (hue_tolerance_deg < 0 || hue_tolerance_deg > 180) return "hue_tolerance_deg: must be 0..180";
+  if (!(hue_sigma_deg > 0)) return "hue_sigma_deg: must be positive";
+  if (!(box_centre_sigma > 0)) return "box_centre_sigma: must be positive";
   return "";
 }
 
 ConeClusterLocalizer::ConeClusterLocalizer(core::CameraModel camera, double baseline_m,
-                                           core::Transform T_vehicle_camera,
-                                           ClusterOptions options)
+                                           core::Transform T_vehicle_camera, ClusterOptions options)
     : camera_(std::move(camera)),
       baseline_(baseline_m),
       T_vehicle_camera_(T_vehicle_camera),
@@ -276,13 +277,23 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& l
     cl.centroid /= static_cast<double>(cl.members.size());
     if (static_cast<int>(cl.members.size()) < options_.min_points) continue;
     // Ranking: a cluster of the cone's colour (within hue_tolerance_deg) beats any other; among
-    // those the largest wins, because the box is tight to its own cone while another cone of
-    // the same colour further down the row may show in a corner of it. Without a cluster of
-    // the right colour, the closest hue wins (the paper's rule).
+    // those the most points weighted by hue closeness and by lying where the box's own cone lies
+    // (ClusterOptions::hue_sigma_deg and box_centre_sigma say why).
     auto rank = [&](const Cluster& k) {
-      const bool fits = hue_distance(k.hue, target) <= options_.hue_tolerance_deg;
-      return std::pair<int, double>(fits ? 1 : 0, fits ? static_cast<double>(k.members.size())
-                                                       : -hue_distance(k.hue, target));
+      const double dh = hue_distance(k.hue, target);
+      const bool fits = dh <= options_.hue_tolerance_deg;
+      double u = 0, v = 0;
+      for (const Point* p : k.members) {
+        u += p->u;
+        v += p->v;
+      }
+      const double dx = (u / k.members.size() - 0.5 * (box.x_min + box.x_max)) / box.width();
+      const double dy = (v / k.members.size() - (box.y_min + 0.6 * box.height())) / box.height();
+      const double weight = std::exp(
+          -std::pow(dh / options_.hue_sigma_deg, 2) -
+          (dx * dx + dy * dy) / (2 * options_.box_centre_sigma * options_.box_centre_sigma));
+      return std::pair<int, double>(fits ? 1 : 0,
+                                    fits ? weight * static_cast<double>(k.members.size()) : -dh);
     };
     if (chosen < 0 || rank(cl) > rank(clusters[chosen])) chosen = c;
   }
@@ -349,8 +360,8 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& l
     const double z_cluster = sorted[q] - 0.5 * g.base_thickness;
     const double v_bottom = std::min(box.y_max, static_cast<double>(left.rows - 1));
     const double u_mid = 0.5 * (box.x_min + box.x_max);
-    const Vec3 p_bottom((u_mid - k.cx) * centroid.z() / k.fx, (v_bottom - k.cy) * centroid.z() / k.fy,
-                        centroid.z());
+    const Vec3 p_bottom((u_mid - k.cx) * centroid.z() / k.fx,
+                        (v_bottom - k.cy) * centroid.z() / k.fy, centroid.z());
     const double z_ground = std::min(z_cluster, (T_vehicle_camera_ * p_bottom).z());
     double offset = 0;
     for (double zi : z) {

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 #include "conesight/sim/simulator.h"
@@ -51,8 +50,8 @@ TEST(Stereo, ToedInPairGetsARectificationThatKeepsTheBaseline) {
   // (not the identity), keep the baseline and the image size.
   core::Rig rig = core::default_rig();
   auto& right = rig.cameras.at("stereo_right");
-  right.T_vehicle_camera.linear() =
-      core::rotation_from_rpy(0, 3 * M_PI / 180, 1 * M_PI / 180) * core::rotation_body_from_optical();
+  right.T_vehicle_camera.linear() = core::rotation_from_rpy(0, 3 * M_PI / 180, 1 * M_PI / 180) *
+                                    core::rotation_body_from_optical();
   const StereoRectifier rect(rig);
   EXPECT_FALSE(rect.is_identity());
   EXPECT_NEAR(rect.baseline_m(), 0.10, 1e-9);
@@ -127,8 +126,8 @@ TEST(Stereo, ClusteringWithTrueDisparityFindsTheConeAndTheBiasCorrectionHelps) {
           << " pts " << a->cluster_points << "/" << a->points << " hue " << a->cluster_hue_deg;
       err_corrected += ground_err(a->p_cone_in_vehicle);
       err_raw += ground_err(rect.T_vehicle_rectified() * b->p_cone_in_camera);
-      EXPECT_LT(ground_err(a->p_cone_in_vehicle), 0.15) << "cone " << l.cone_id << " at "
-                                                         << l.distance_m << " m";
+      EXPECT_LT(ground_err(a->p_cone_in_vehicle), 0.15)
+          << "cone " << l.cone_id << " at " << l.distance_m << " m";
       EXPECT_GT(a->cluster_points, 5);
       ++n;
     }
@@ -136,6 +135,70 @@ TEST(Stereo, ClusteringWithTrueDisparityFindsTheConeAndTheBiasCorrectionHelps) {
   ASSERT_GE(n, 5);
   // A small cone's near surface is ~7 cm in front of its axis (pi/4 * 9 cm at the base).
   EXPECT_LT(err_corrected / n, 0.6 * err_raw / n);
+}
+
+// A hand-painted box for the cluster choice: a cone's triangle at one disparity in front of
+// other coloured things at others (BGR colours; HSV hue in the comments).
+struct PaintedBox {
+  cv::Mat image, disparity;
+  core::Box box;
+};
+
+PaintedBox painted_box(const core::CameraModel& cam) {
+  PaintedBox p;
+  p.image = cv::Mat(cam.height(), cam.width(), CV_8UC3, cv::Scalar(90, 90, 90));  // grey: no hue
+  p.disparity = cv::Mat(cam.height(), cam.width(), CV_32FC1, cv::Scalar(0));
+  p.box = core::Box{300, 150, 360, 220};
+  return p;
+}
+
+// The cone: a triangle with its apex at the box's top centre and its base along the bottom,
+// 0.6 of the box wide.
+bool in_cone(const core::Box& b, int u, int v) {
+  const double t = (v - b.y_min) / b.height();  // 0 at the apex, 1 at the base
+  return t >= 0 && t <= 1 && std::abs(u - 0.5 * (b.x_min + b.x_max)) <= 0.3 * t * b.width();
+}
+
+TEST(Stereo, SunlitGrassBehindAYellowConeDoesNotWinTheBox) {
+  const StereoRectifier rect(frames().sim->rig());
+  const core::CameraModel cam = rect.rectified_camera();
+  const ConeClusterLocalizer loc(cam, rect.baseline_m(), rect.T_vehicle_rectified());
+  PaintedBox p = painted_box(cam);
+  for (int v = 150; v < 220; ++v)
+    for (int u = 300; u < 360; ++u) {
+      const bool cone = in_cone(p.box, u, v);
+      // Yellow cone (hue 51) at disparity 21; yellow-green grass (hue 80) at 16 everywhere
+      // else: more grass points than cone points in the box.
+      p.image.at<cv::Vec3b>(v, u) = cone ? cv::Vec3b(30, 200, 230) : cv::Vec3b(40, 190, 140);
+      p.disparity.at<float>(v, u) = cone ? 21.f : 16.f;
+    }
+  const auto est = loc.localize(p.image, p.disparity, p.box, core::ConeClass::kYellow);
+  ASSERT_TRUE(est.ok()) << est.error().message;
+  EXPECT_NEAR(est->disparity_px, 21.0, 0.5) << "hue " << est->cluster_hue_deg;
+}
+
+TEST(Stereo, ASameColourConeInTheBoxCornerDoesNotWinTheBox) {
+  const StereoRectifier rect(frames().sim->rig());
+  const core::CameraModel cam = rect.rectified_camera();
+  const ConeClusterLocalizer loc(cam, rect.baseline_m(), rect.T_vehicle_rectified());
+  PaintedBox p = painted_box(cam);
+  for (int v = 150; v < 220; ++v)
+    for (int u = 300; u < 360; ++u) {
+      const cv::Vec3b blue(220, 110, 40);  // hue 217
+      if (u >= 340 && v < 175) {
+        // The next cone of the row, farther, filling the top right corner.
+        p.image.at<cv::Vec3b>(v, u) = blue;
+        p.disparity.at<float>(v, u) = 14.f;
+      } else if (in_cone(p.box, u, v)) {
+        // The box's own cone, most of its pixels without disparity (as near the image border):
+        // fewer valid points than the corner's cone.
+        p.image.at<cv::Vec3b>(v, u) = blue;
+        p.disparity.at<float>(v, u) = (u + v) % 8 == 0 ? 16.5f : 0.f;
+      }
+    }
+  const auto est = loc.localize(p.image, p.disparity, p.box, core::ConeClass::kBlue);
+  ASSERT_TRUE(est.ok()) << est.error().message;
+  EXPECT_NEAR(est->disparity_px, 16.5, 0.5) << est->cluster_points << " of " << est->points;
 }
 
 TEST(Stereo, BadInputFailsWithAReason) {

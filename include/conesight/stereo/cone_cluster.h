@@ -3,9 +3,8 @@
 /// Stereo cone localisation inside a detector box (paper V-D): HSV filter, downsampling,
 /// clustering in XYZ + RGB, the cluster whose hue fits the cone's colour wins.
 
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "conesight/core/camera_model.h"
 #include "conesight/core/cone.h"
@@ -21,7 +20,7 @@ struct ClusterOptions {
   int clusters = 3;             ///< k of k-means (cone, background, ground/others)
   double colour_scale_m = 0.5;  ///< metres that one unit of RGB (0..1) weighs in the distance
   int kmeans_iterations = 10;
-  int min_points = 5;           ///< fewer valid points than this is a failure
+  int min_points = 5;  ///< fewer valid points than this is a failure
   /// Move the visible-surface centroid onto the cone's axis and down to the ground: the
   /// points lie on the near half of the body, on average pi/4 of the radius in front of it.
   bool correct_surface_bias = true;
@@ -30,9 +29,21 @@ struct ClusterOptions {
   /// Clusters within this hue of the winner and within a cone's size of it are merged into it
   /// (the stripe often splits a cone in two), degrees.
   double merge_hue_deg = 25.0;
-  /// A cluster whose mean hue is within this of the class's hue counts as the cone's colour;
-  /// among such clusters the largest is the cone, degrees.
+  /// A cluster whose mean hue is within this of the class's hue counts as the cone's colour,
+  /// degrees; without one, the closest hue wins (the paper's rule).
   double hue_tolerance_deg = 35.0;
+  /// Among the clusters of the cone's colour the one with the most points, each weighted by
+  /// exp(-(hue difference / hue_sigma_deg)^2), is the cone, degrees. Size matters because the
+  /// box is tight to its own cone while another cone of the same colour further down the row
+  /// may show in a corner; the hue because sunlit grass behind a yellow cone (~80 against
+  /// 52 degrees) can outnumber the cone's own points, and did: +2 m errors at 6-10 m.
+  double hue_sigma_deg = 15.0;
+  /// ... and by where its pixels lie in the box: the box is tight to its own cone, whose
+  /// pixels centre on the box's middle column at ~60 % of its height, while another cone of
+  /// the same colour behind or in front shows at a side or corner. Weight
+  /// exp(-(dx^2 + dy^2) / (2 sigma^2)), dx and dy the offset of the cluster's pixel centroid in
+  /// box widths and heights; sigma in those units.
+  double box_centre_sigma = 0.2;
   /// Refine the cone's disparity by matching all its pixels between the two images with a
   /// continuous shift (Gauss-Newton with bilinear interpolation) when the right image is
   /// given. SGM's sub-pixel interpolation is biased towards whole pixels ("pixel locking"), and
@@ -46,12 +57,12 @@ struct ClusterOptions {
 
 /// A cone localised by stereo.
 struct StereoConeEstimate {
-  core::Vec3 p_cone_in_camera{0, 0, 0};  ///< base centre, rectified left optical frame, m
-  core::Vec3 p_cone_in_vehicle{0, 0, 0}; ///< base centre, vehicle frame, m
+  core::Vec3 p_cone_in_camera{0, 0, 0};   ///< base centre, rectified left optical frame, m
+  core::Vec3 p_cone_in_vehicle{0, 0, 0};  ///< base centre, vehicle frame, m
   core::Mat3 covariance_camera = core::Mat3::Zero();  ///< m^2
   core::Vec3 surface_centroid_in_camera{0, 0, 0};     ///< before the bias correction, m
-  int points = 0;               ///< points after filtering and downsampling
-  int cluster_points = 0;       ///< points in the chosen cluster
+  int points = 0;                                     ///< points after filtering and downsampling
+  int cluster_points = 0;                             ///< points in the chosen cluster
   double cluster_spread_m = 0;  ///< RMS distance of the cluster's points from its centroid
   double cluster_hue_deg = 0;   ///< mean hue of the chosen cluster
   double disparity_px = 0;      ///< the cone's disparity (refined when refinement ran), px
@@ -69,8 +80,7 @@ class ConeClusterLocalizer {
   /// Fails with a message for an empty box, a box outside the image, images of the wrong
   /// size/type, or too few valid disparities of the cone's colour.
   core::Result<StereoConeEstimate> localize(const cv::Mat& left_bgr, const cv::Mat& disparity,
-                                            const core::Box& box,
-                                            core::ConeClass cone_class) const;
+                                            const core::Box& box, core::ConeClass cone_class) const;
 
   /// As above, with the rectified right image (8-bit BGR, same size) for the sub-pixel
   /// disparity refinement (ClusterOptions::refine_disparity).
