@@ -25,6 +25,7 @@ struct DepthFlags {
   std::optional<double> max_distance;
   std::uint64_t seed = 1;
   bool no_ground_fit = false;
+  bool no_ground_tracking = false;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
@@ -35,6 +36,7 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   if (f.max_distance) o.max_distance_m = *f.max_distance;
   o.seed = f.seed;
   o.ground_fit = !f.no_ground_fit;
+  o.ground_tracking = !f.no_ground_tracking;
   if (std::string e = o.validate(); !e.empty()) throw UserError("eval depth: " + e);
   return o;
 }
@@ -139,6 +141,9 @@ void add_eval_command(CLI::App& app) {
   depth->add_flag("--no-ground-fit", flags->no_ground_fit,
                   "Localise each mono cone on its own, without the frame's joint ground-plane fit "
                   "(it is reported beside the fit anyway)");
+  depth->add_flag("--no-ground-tracking", flags->no_ground_tracking,
+                  "Fit each frame's ground from its own cones and the static prior, without the "
+                  "tilt tracked from the frames before");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });
