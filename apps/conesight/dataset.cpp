@@ -2,15 +2,14 @@
 
 #include "conesight/io/dataset.h"
 
-#include "conesight/io/dataset_prepare.h"
-#include "conesight/io/yolo_dataset.h"
-
 #include <iostream>
 #include <memory>
 #include <sstream>
 
 #include "commands.h"
+#include "conesight/io/dataset_prepare.h"
 #include "conesight/io/recording.h"
+#include "conesight/io/yolo_dataset.h"
 
 namespace conesight::cli {
 namespace {
@@ -27,6 +26,7 @@ struct ExportFlags {
   std::optional<double> max_occlusion;
   std::optional<double> max_truncation;
   std::optional<double> margin;
+  bool knocked_over = false;
 };
 
 io::YoloExportOptions yolo_options(const ExportFlags& f) {
@@ -39,6 +39,7 @@ io::YoloExportOptions yolo_options(const ExportFlags& f) {
   if (f.max_occlusion) o.max_occlusion = *f.max_occlusion;
   if (f.max_truncation) o.max_truncation = *f.max_truncation;
   if (f.margin) throw UserError("--margin: only for --format keypoints");
+  if (f.knocked_over) throw UserError("--knocked-over: only for --format keypoints");
   if (std::string e = o.validate(); !e.empty()) throw UserError("dataset export: " + e);
   return o;
 }
@@ -53,6 +54,7 @@ io::KeypointExportOptions keypoint_options(const ExportFlags& f) {
   if (f.max_occlusion) o.max_occlusion = *f.max_occlusion;
   if (f.max_truncation) throw UserError("--max-truncation: only for --format yolo");
   if (f.margin) o.margin = *f.margin;
+  o.knocked_over = f.knocked_over;
   if (std::string e = o.validate(); !e.empty()) throw UserError("dataset export: " + e);
   return o;
 }
@@ -93,7 +95,8 @@ void run_prepare(const PrepareFlags& f) {
   o.force = f.force;
   o.prefix = f.prefix;
   const int given = (f.scale ? 1 : 0) + (f.target_height ? 1 : 0) + (f.reference.empty() ? 0 : 1);
-  if (given > 1) throw UserError("dataset prepare: give one of --scale, --target-height, --reference");
+  if (given > 1)
+    throw UserError("dataset prepare: give one of --scale, --target-height, --reference");
   if (f.scale) o.scale = *f.scale;
   if (f.target_height) o.target_median_height_px = *f.target_height;
   if (!f.reference.empty()) {
@@ -106,9 +109,8 @@ void run_prepare(const PrepareFlags& f) {
   const io::PrepareSummary s = io::prepare_yolo_dataset(ds, f.out, o);
   std::cerr << "dataset prepare: " << s.images << " images (" << s.skipped_images
             << " unreadable, skipped) scaled by " << s.scale << " (median box height "
-            << s.median_height_in_px << " -> " << s.median_height_out_px << " px) into "
-            << s.tiles << " tiles of " << f.tile << " with " << s.boxes_out << " boxes in "
-            << f.out << "\n";
+            << s.median_height_in_px << " -> " << s.median_height_out_px << " px) into " << s.tiles
+            << " tiles of " << f.tile << " with " << s.boxes_out << " boxes in " << f.out << "\n";
 }
 
 }  // namespace
@@ -140,6 +142,9 @@ void add_dataset_command(CLI::App& app) {
                  "yolo: leave out cones cut by the image edge more than this, 0..1 (1)");
   ex->add_option("--margin", flags->margin,
                  "keypoints: margin around the box, fraction of its size (0.1)");
+  ex->add_flag("--knocked-over", flags->knocked_over,
+               "keypoints: also export knocked-over cones, their points ordered along the cone's "
+               "axis (the rule of io::canonical_keypoint_order for real crops)");
   ex->add_flag("--force", flags->force, "Replace an existing dataset in --out");
   ex->callback([flags] { run_export(*flags); });
 

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -32,6 +33,7 @@ struct SimulateFlags {
   std::string preview;
   int preview_frames = 6;
   std::optional<double> speed;
+  std::optional<double> knocked_probability;
   bool force = false;
   bool quiet = false;
   int png_compression = -1;
@@ -68,6 +70,12 @@ sim::SimulatorOptions simulator_options(const SimulateFlags& f) {
   o.seed = f.seed;
   o.frames = f.frames;
   if (f.speed) o.drive.max_speed = *f.speed;
+  if (f.knocked_probability) {
+    // Leaning cones keep their share; knocked-over ones take theirs from the upright ones.
+    o.world.knocked_probability = *f.knocked_probability;
+    o.world.lean_probability =
+        std::min(o.world.lean_probability, 1.0 - o.world.knocked_probability);
+  }
   o.render_depth = !f.no_depth;
   if (std::string e = o.validate(); !e.empty()) throw UserError("simulate: " + e);
   return o;
@@ -156,6 +164,7 @@ void run_simulate(const SimulateFlags& flags) {
   meta.track = simulator.track().name.empty() ? flags.track : simulator.track().name;
   meta.frames_planned = flags.frames;
   meta.notes["max_speed_m_s"] = std::to_string(options.drive.max_speed);
+  meta.notes["knocked_probability"] = std::to_string(options.world.knocked_probability);
   meta.notes["track_kind"] = sim::track_kind_name(options.track.kind);
   io::RecordingWriter writer(flags.out, simulator.rig(), meta, wopts);
   writer.write_track(io::track_map_from_sim(simulator.track(), &simulator.scene()));
@@ -233,6 +242,9 @@ void add_simulate_command(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--speed", flags->speed, "Top speed of the car, m/s (default 15)")
       ->check(CLI::PositiveNumber);
+  sub->add_option("--knocked-probability", flags->knocked_probability,
+                  "Fraction of cones lying on their side, 0..1 (default 0.01)")
+      ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--png-compression", flags->png_compression,
                   "zlib level of the PNGs, 0..9, or -1 for the fast default")
       ->capture_default_str()

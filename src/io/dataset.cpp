@@ -95,8 +95,7 @@ std::string KeypointExportOptions::validate() const {
   return check_prefix(prefix);
 }
 
-std::string yolo_box_line(core::ConeClass cone_class, const core::Box& box, int width,
-                          int height) {
+std::string yolo_box_line(core::ConeClass cone_class, const core::Box& box, int width, int height) {
   // Image extent in conesight pixel coordinates (pixel centres at integers).
   const double x_lo = -0.5, y_lo = -0.5, x_hi = width - 0.5, y_hi = height - 0.5;
   const double x0 = std::clamp(box.x_min, x_lo, x_hi);
@@ -115,8 +114,8 @@ std::string yolo_label_line(const core::ConeLabel& label, int width, int height)
 }
 
 std::string yolo_data_yaml_body() {
-  std::string s = "train: images\nval: images\nnc: " + std::to_string(core::kNumConeClasses) +
-                  "\nnames: [";
+  std::string s =
+      "train: images\nval: images\nnc: " + std::to_string(core::kNumConeClasses) + "\nnames: [";
   for (int k = 0; k < core::kNumConeClasses; ++k)
     s += (k ? ", " : "") + std::string(core::cone_class_name(static_cast<core::ConeClass>(k)));
   return s + "]\n";
@@ -146,11 +145,14 @@ cv::Rect keypoint_crop_rect(const core::ConeLabel& label, double margin, int ima
 }
 
 bool keep_for_keypoints(const core::ConeLabel& label, const KeypointExportOptions& o) {
-  if (!label.upright) return false;
+  if (!label.upright && !o.knocked_over) return false;
   if (label.occlusion > o.max_occlusion) return false;
-  if (label.box.width() < o.min_box_width_px || label.box.height() < o.min_box_height_px) {
-    return false;
-  }
+  // A lying cone's box is as low as its base is wide: its length is along the longer side.
+  const double length =
+      label.upright ? label.box.height() : std::max(label.box.width(), label.box.height());
+  const double breadth =
+      label.upright ? label.box.width() : std::min(label.box.width(), label.box.height());
+  if (breadth < o.min_box_width_px || length < o.min_box_height_px) return false;
   if (o.require_keypoints_in_image) {
     for (const auto& kp : label.keypoints) {
       if (!kp.in_image) return false;

@@ -176,13 +176,22 @@ TEST(Keypoints, CsvPointsMapBackToImageKeypoints) {
   fs::remove_all(out);
 }
 
-TEST(Keypoints, FiltersUprightAndInImage) {
+TEST(Keypoints, FiltersKnockedOverOnRequestAndInImage) {
   core::ConeLabel l = make_cone(1, core::ConeClass::kBlue, 10.5, 8.5, 14, 30, 0);
   KeypointExportOptions o;
   EXPECT_TRUE(keep_for_keypoints(l, o));
   l.upright = false;
   EXPECT_FALSE(keep_for_keypoints(l, o));
+  o.knocked_over = true;
+  EXPECT_TRUE(keep_for_keypoints(l, o));
+  // Lying: 30 px long and 10 px high is a crop; an upright cone of that box is too low.
+  const core::Box standing_box = l.box;
+  l.box.y_max = l.box.y_min + 10;
+  l.box.x_max = l.box.x_min + 30;
+  EXPECT_TRUE(keep_for_keypoints(l, o));
   l.upright = true;
+  EXPECT_FALSE(keep_for_keypoints(l, o));
+  l.box = standing_box;
   l.keypoints[5].in_image = false;
   EXPECT_FALSE(keep_for_keypoints(l, o));
   o.require_keypoints_in_image = false;

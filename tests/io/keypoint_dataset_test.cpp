@@ -10,6 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "conesight/core/cone.h"
+#include "conesight/core/rig.h"
+#include "conesight/sim/simulator.h"
 
 namespace conesight::io {
 namespace {
@@ -49,6 +51,48 @@ TEST(KeypointOrder, AKnockedOverConeIsOrderedAlongItsAxis) {
   const Points got = canonical_keypoint_order(shuffled, 120, 100, &axis);
   EXPECT_TRUE(axis);
   for (int k = 0; k < 7; ++k) EXPECT_EQ(got[k], lying[k]) << core::keypoint_name(k);
+}
+
+TEST(KeypointOrder, SimulatorLabelsOfLyingConesFollowTheRealDataAxisRule) {
+  // The keypoint export trains on the simulator's knocked-over cones; the real crops' labels
+  // are put in order by the axis rule. Both must agree, or the network learns a different
+  // order than the one it is scored against.
+  sim::SimulatorOptions o;
+  o.seed = 5;
+  o.frames = 12;
+  o.world.lean_probability = 0.0;
+  o.world.knocked_probability = 1.0;
+  o.render_depth = false;
+  const sim::Simulator sim(core::default_rig(), o);
+  int checked = 0;
+  for (int i = 0; i < o.frames; i += 3) {
+    for (const auto& cf : sim.frame(i).cameras) {
+      if (cf.camera != "mono") continue;
+      for (const auto& l : cf.labels.cones) {
+        ASSERT_FALSE(l.upright);
+        // Lying across the view (the rule's case: wider than tall), big enough to order.
+        if (l.box.width() < 1.5 * l.box.height() || l.box.height() < 12) continue;
+        Points truth;
+        bool in_image = true;
+        for (int k = 0; k < 7; ++k) {
+          truth[k] = l.keypoints[k].pixel;
+          in_image = in_image && l.keypoints[k].in_image;
+        }
+        if (!in_image) continue;
+        const Points shuffled = {truth[4], truth[0], truth[6], truth[2],
+                                 truth[5], truth[1], truth[3]};
+        bool axis = false;
+        const Points got = canonical_keypoint_order(shuffled, l.box.width(), l.box.height(), &axis);
+        EXPECT_TRUE(axis);
+        for (int k = 0; k < 7; ++k) {
+          EXPECT_EQ(got[k], truth[k])
+              << "frame " << i << " cone " << l.cone_id << " " << core::keypoint_name(k);
+        }
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GE(checked, 5);
 }
 
 TEST(KeypointDataset, ReadsTheRealAuebSetInCanonicalOrder) {

@@ -30,13 +30,20 @@ struct YoloExportOptions {
 
 /// Options of export_keypoints().
 struct KeypointExportOptions {
-  std::string camera;               ///< camera to export; empty = the rig's mono camera
-  double min_box_height_px = 12.0;  ///< smaller cones give no crop, pixels
-  double min_box_width_px = 6.0;    ///< narrower cones give no crop, pixels
-  double max_occlusion = 0.1;       ///< cones hidden more than this give no crop
+  std::string camera;  ///< camera to export; empty = the rig's mono camera
+  /// Smaller cones give no crop, pixels (for a knocked-over cone: its box's longer side).
+  double min_box_height_px = 12.0;
+  /// Narrower cones give no crop, pixels (for a knocked-over cone: its box's shorter side).
+  double min_box_width_px = 6.0;
+  double max_occlusion = 0.1;  ///< cones hidden more than this give no crop
   /// Cones with any keypoint outside the image give no crop (the box of a truncated cone does
   /// not hold all its keypoints).
   bool require_keypoints_in_image = true;
+  /// Also export knocked-over cones. Their keypoints are ordered along the cone's axis (left
+  /// and right as seen with the apex up), the order io::canonical_keypoint_order gives real
+  /// crops of lying cones. Off by default: the shipped network trained with them (5-15 % of
+  /// the crops) got worse on real upright cones (docs/keypoints.md).
+  bool knocked_over = false;
   /// Margin added on each side of the visible box, as a fraction of its width and height
   /// (the box a detector would put around the cone, a little loose).
   double margin = 0.1;
