@@ -327,18 +327,24 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
       if (!disparity.ok()) {
         record_failure(report.stereo, disparity.error().message);
       } else {
+        // Every labelled cone's box, as a detector would give them all: a cone in front of
+        // another is told by its box.
+        std::vector<core::Box> boxes;
         for (const auto& l : left_rec->labels->cones) {
-          if (!scorable(l, o)) continue;
           core::Rng rng(core::Rng::derive(o.seed, 2, static_cast<std::uint64_t>(frame->index),
                                           static_cast<std::uint64_t>(l.cone_id)));
-          core::Box box = jitter_box(l.box, o.box_jitter, rng);
-          box = to_rectified(box);
+          boxes.push_back(to_rectified(jitter_box(l.box, o.box_jitter, rng)));
+        }
+        for (std::size_t b = 0; b < left_rec->labels->cones.size(); ++b) {
+          const auto& l = left_rec->labels->cones[b];
+          if (!scorable(l, o)) continue;
+          const core::Box& box = boxes[b];
           const Vec3 truth_rect = T_rect_vehicle * l.p_cone_in_vehicle;
           for (auto [loc, out] :
                {std::pair{&cluster, &report.stereo},
                 std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
             ++out->attempted;
-            const auto est = loc->localize(l_img, r_img, *disparity, box, l.cone_class);
+            const auto est = loc->localize(l_img, r_img, *disparity, box, l.cone_class, boxes);
             if (!est.ok()) {
               record_failure(*out, est.error().message);
               continue;

@@ -134,13 +134,16 @@ StereoOutput Pipeline::Impl::run_stereo(
   }
   const auto t1 = Clock::now();
   const core::Mat3 R = rectifier->T_vehicle_rectified().linear();
-  for (const detect::Detection& d : dets) {
-    const core::Box box = stereo_view.to_source(d.box);
+  std::vector<core::Box> frame_boxes;
+  for (const detect::Detection& d : dets) frame_boxes.push_back(stereo_view.to_source(d.box));
+  for (std::size_t i = 0; i < dets.size(); ++i) {
+    const detect::Detection& d = dets[i];
+    const core::Box& box = frame_boxes[i];
     if (box.height() < options.stereo.min_box_height_px) {
       ++out.rejected["small"];
       continue;
     }
-    const auto est = cluster->localize(left, right, *disparity, box, d.cone_class);
+    const auto est = cluster->localize(left, right, *disparity, box, d.cone_class, frame_boxes);
     if (!est.ok()) {  // too few points of the cone's colour: no 3D estimate
       ++out.rejected["cluster"];
       continue;

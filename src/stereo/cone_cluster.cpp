@@ -11,6 +11,11 @@
 namespace conesight::stereo {
 namespace {
 
+// A box counts as a cone in front when its bottom edge is lower by more than this fraction of
+// the box's height (box jitter of a few per cent must not make a neighbour at the same range
+// hide half of a cone).
+constexpr double kInFrontMargin = 0.1;
+
 using core::Vec3;
 
 struct Point {
@@ -155,11 +160,9 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& l
   return localize(left, cv::Mat(), disparity, box, cone_class);
 }
 
-core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& left,
-                                                                const cv::Mat& right,
-                                                                const cv::Mat& disparity,
-                                                                const core::Box& box,
-                                                                core::ConeClass cone_class) const {
+core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
+    const cv::Mat& left, const cv::Mat& right, const cv::Mat& disparity, const core::Box& box,
+    core::ConeClass cone_class, const std::vector<core::Box>& frame_boxes) const {
   if (left.type() != CV_8UC3) return core::fail("left image must be 8-bit BGR");
   if (!right.empty() && (right.type() != CV_8UC3 || right.size() != left.size()))
     return core::fail("right image must be 8-bit BGR of the left image's size");
@@ -175,9 +178,22 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& l
   const int v1 = std::min(left.rows - 1, static_cast<int>(std::floor(box.y_max)));
   if (u1 < u0 || v1 < v0) return core::fail("box lies outside the image");
 
+  // Cones in front: boxes reaching lower (their base nearer on the ground) that overlap.
+  std::vector<core::Box> in_front;
+  for (const core::Box& o : frame_boxes) {
+    const bool overlaps =
+        o.x_min < box.x_max && o.x_max > box.x_min && o.y_min < box.y_max && o.y_max > box.y_min;
+    if (overlaps && o.y_max > box.y_max + kInFrontMargin * box.height()) in_front.push_back(o);
+  }
+  auto hidden = [&](int u, int v) {
+    for (const core::Box& o : in_front)
+      if (u > o.x_min && u < o.x_max && v > o.y_min && v < o.y_max) return true;
+    return false;
+  };
+
   const auto& k = camera_.intrinsics();
   const double fb = k.fx * baseline_;
-  std::vector<Point> pts;
+  std::vector<Point> pts, pts_hidden;
   int with_disparity = 0;
   for (int v = v0; v <= v1; ++v) {
     const float* d = disparity.ptr<float>(v);
@@ -196,8 +212,12 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& l
       p.xyz = Vec3((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
       p.rgb = {c[u][2] / 255.0, c[u][1] / 255.0, c[u][0] / 255.0};
       p.hue_deg = h;
-      pts.push_back(p);
+      (hidden(u, v) ? pts_hidden : pts).push_back(p);
     }
+  }
+  if (static_cast<int>(pts.size()) < options_.min_points) {
+    // Mostly hidden: the cone in front may still be told apart by the clustering below.
+    pts.insert(pts.end(), pts_hidden.begin(), pts_hidden.end());
   }
   if (with_disparity == 0) return core::fail("no valid disparity in the box");
   if (static_cast<int>(pts.size()) < options_.min_points)

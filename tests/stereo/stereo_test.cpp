@@ -201,6 +201,40 @@ TEST(Stereo, ASameColourConeInTheBoxCornerDoesNotWinTheBox) {
   EXPECT_NEAR(est->disparity_px, 16.5, 0.5) << est->cluster_points << " of " << est->points;
 }
 
+TEST(Stereo, ASameColourConeInFrontIsToldByItsBoxAndLeftOut) {
+  const StereoRectifier rect(frames().sim->rig());
+  const core::CameraModel cam = rect.rectified_camera();
+  const ConeClusterLocalizer loc(cam, rect.baseline_m(), rect.T_vehicle_rectified());
+  PaintedBox p = painted_box(cam);
+  const core::Box far{300, 150, 330, 190};
+  const core::Box near{280, 160, 320, 230};  // its base is lower in the image: nearer
+  const cv::Vec3b blue(220, 110, 40);
+  for (int v = 140; v < 240; ++v)
+    for (int u = 270; u < 340; ++u) {
+      if (u > near.x_min && u < near.x_max && v > near.y_min && v < near.y_max) {
+        p.image.at<cv::Vec3b>(v, u) = blue;  // the near cone hides the far one's lower left
+        p.disparity.at<float>(v, u) = 14.f;
+      } else if (in_cone(far, u, v)) {
+        p.image.at<cv::Vec3b>(v, u) = blue;
+        p.disparity.at<float>(v, u) = 10.f;
+      }
+    }
+  // On its own the far box is mostly the near cone.
+  const auto alone = loc.localize(p.image, cv::Mat(), p.disparity, far, core::ConeClass::kBlue);
+  ASSERT_TRUE(alone.ok()) << alone.error().message;
+  EXPECT_NEAR(alone->disparity_px, 14.0, 0.5);
+  // With the frame's boxes the near cone's pixels are left out of the far box.
+  const auto told =
+      loc.localize(p.image, cv::Mat(), p.disparity, far, core::ConeClass::kBlue, {far, near});
+  ASSERT_TRUE(told.ok()) << told.error().message;
+  EXPECT_NEAR(told->disparity_px, 10.0, 0.5);
+  // And the near cone keeps its own box: the far box does not reach lower.
+  const auto near_est =
+      loc.localize(p.image, cv::Mat(), p.disparity, near, core::ConeClass::kBlue, {far, near});
+  ASSERT_TRUE(near_est.ok());
+  EXPECT_NEAR(near_est->disparity_px, 14.0, 0.5);
+}
+
 TEST(Stereo, BadInputFailsWithAReason) {
   const auto& f = frames().frames.front();
   const auto& left = camera(f, "stereo_left");

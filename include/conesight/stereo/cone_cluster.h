@@ -5,6 +5,7 @@
 
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "conesight/core/camera_model.h"
 #include "conesight/core/cone.h"
@@ -83,10 +84,15 @@ class ConeClusterLocalizer {
                                             const core::Box& box, core::ConeClass cone_class) const;
 
   /// As above, with the rectified right image (8-bit BGR, same size) for the sub-pixel
-  /// disparity refinement (ClusterOptions::refine_disparity).
+  /// disparity refinement (ClusterOptions::refine_disparity), and optionally the other boxes
+  /// of the frame (rectified left pixels; `box` itself may be among them): a box whose bottom
+  /// edge lies lower in the image is a cone nearer on the ground, and where it overlaps `box`
+  /// it hides this cone, so its pixels are left out (unless that leaves too few points). A
+  /// same-coloured cone in front otherwise wins the box of the cone it half hides.
   core::Result<StereoConeEstimate> localize(const cv::Mat& left_bgr, const cv::Mat& right_bgr,
                                             const cv::Mat& disparity, const core::Box& box,
-                                            core::ConeClass cone_class) const;
+                                            core::ConeClass cone_class,
+                                            const std::vector<core::Box>& frame_boxes = {}) const;
 
  private:
   core::CameraModel camera_;
