@@ -137,20 +137,27 @@ TEST(Stereo, ClusteringWithTrueDisparityFindsTheConeAndTheBiasCorrectionHelps) {
   EXPECT_LT(err_corrected / n, 0.6 * err_raw / n);
 }
 
-// A hand-painted box for the cluster choice: a cone's triangle at one disparity in front of
-// other coloured things at others (BGR colours; HSV hue in the comments).
-struct PaintedBox {
+// A hand-painted scene for the cluster choice: cones' triangles at their disparities in front
+// of other coloured things at others, on grey (no hue); BGR colours, HSV hue in the comments.
+struct PaintedScene {
+  StereoRectifier rect{frames().sim->rig()};
+  ConeClusterLocalizer loc{rect.rectified_camera(), rect.baseline_m(), rect.T_vehicle_rectified()};
   cv::Mat image, disparity;
-  core::Box box;
+
+  PaintedScene() {
+    const core::CameraModel cam = rect.rectified_camera();
+    image = cv::Mat(cam.height(), cam.width(), CV_8UC3, cv::Scalar(90, 90, 90));
+    disparity = cv::Mat(cam.height(), cam.width(), CV_32FC1, cv::Scalar(0));
+  }
+  void paint(int u, int v, const cv::Vec3b& bgr, float d) {
+    image.at<cv::Vec3b>(v, u) = bgr;
+    disparity.at<float>(v, u) = d;
+  }
 };
 
-PaintedBox painted_box(const core::CameraModel& cam) {
-  PaintedBox p;
-  p.image = cv::Mat(cam.height(), cam.width(), CV_8UC3, cv::Scalar(90, 90, 90));  // grey: no hue
-  p.disparity = cv::Mat(cam.height(), cam.width(), CV_32FC1, cv::Scalar(0));
-  p.box = core::Box{300, 150, 360, 220};
-  return p;
-}
+const cv::Vec3b kYellow(30, 200, 230);  // hue 51
+const cv::Vec3b kBlue(220, 110, 40);    // hue 217
+const core::Box kBox{300, 150, 360, 220};
 
 // The cone: a triangle with its apex at the box's top centre and its base along the bottom,
 // 0.6 of the box wide.
@@ -160,77 +167,58 @@ bool in_cone(const core::Box& b, int u, int v) {
 }
 
 TEST(Stereo, SunlitGrassBehindAYellowConeDoesNotWinTheBox) {
-  const StereoRectifier rect(frames().sim->rig());
-  const core::CameraModel cam = rect.rectified_camera();
-  const ConeClusterLocalizer loc(cam, rect.baseline_m(), rect.T_vehicle_rectified());
-  PaintedBox p = painted_box(cam);
+  PaintedScene p;
+  // The cone at disparity 21; yellow-green grass (hue 80) at 16 everywhere else in the box:
+  // more grass points than cone points.
   for (int v = 150; v < 220; ++v)
-    for (int u = 300; u < 360; ++u) {
-      const bool cone = in_cone(p.box, u, v);
-      // Yellow cone (hue 51) at disparity 21; yellow-green grass (hue 80) at 16 everywhere
-      // else: more grass points than cone points in the box.
-      p.image.at<cv::Vec3b>(v, u) = cone ? cv::Vec3b(30, 200, 230) : cv::Vec3b(40, 190, 140);
-      p.disparity.at<float>(v, u) = cone ? 21.f : 16.f;
-    }
-  const auto est = loc.localize(p.image, p.disparity, p.box, core::ConeClass::kYellow);
+    for (int u = 300; u < 360; ++u)
+      in_cone(kBox, u, v) ? p.paint(u, v, kYellow, 21.f) : p.paint(u, v, {40, 190, 140}, 16.f);
+  const auto est = p.loc.localize(p.image, p.disparity, kBox, core::ConeClass::kYellow);
   ASSERT_TRUE(est.ok()) << est.error().message;
   EXPECT_NEAR(est->disparity_px, 21.0, 0.5) << "hue " << est->cluster_hue_deg;
 }
 
 TEST(Stereo, ASameColourConeInTheBoxCornerDoesNotWinTheBox) {
-  const StereoRectifier rect(frames().sim->rig());
-  const core::CameraModel cam = rect.rectified_camera();
-  const ConeClusterLocalizer loc(cam, rect.baseline_m(), rect.T_vehicle_rectified());
-  PaintedBox p = painted_box(cam);
+  PaintedScene p;
   for (int v = 150; v < 220; ++v)
     for (int u = 300; u < 360; ++u) {
-      const cv::Vec3b blue(220, 110, 40);  // hue 217
       if (u >= 340 && v < 175) {
-        // The next cone of the row, farther, filling the top right corner.
-        p.image.at<cv::Vec3b>(v, u) = blue;
-        p.disparity.at<float>(v, u) = 14.f;
-      } else if (in_cone(p.box, u, v)) {
+        p.paint(u, v, kBlue, 14.f);  // the next cone of the row, farther, in the top right
+      } else if (in_cone(kBox, u, v)) {
         // The box's own cone, most of its pixels without disparity (as near the image border):
         // fewer valid points than the corner's cone.
-        p.image.at<cv::Vec3b>(v, u) = blue;
-        p.disparity.at<float>(v, u) = (u + v) % 8 == 0 ? 16.5f : 0.f;
+        p.paint(u, v, kBlue, (u + v) % 8 == 0 ? 16.5f : 0.f);
       }
     }
-  const auto est = loc.localize(p.image, p.disparity, p.box, core::ConeClass::kBlue);
+  const auto est = p.loc.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
   ASSERT_TRUE(est.ok()) << est.error().message;
   EXPECT_NEAR(est->disparity_px, 16.5, 0.5) << est->cluster_points << " of " << est->points;
 }
 
 TEST(Stereo, ASameColourConeInFrontIsToldByItsBoxAndLeftOut) {
-  const StereoRectifier rect(frames().sim->rig());
-  const core::CameraModel cam = rect.rectified_camera();
-  const ConeClusterLocalizer loc(cam, rect.baseline_m(), rect.T_vehicle_rectified());
-  PaintedBox p = painted_box(cam);
+  PaintedScene p;
   const core::Box far{300, 150, 330, 190};
   const core::Box near{280, 160, 320, 230};  // its base is lower in the image: nearer
-  const cv::Vec3b blue(220, 110, 40);
   for (int v = 140; v < 240; ++v)
     for (int u = 270; u < 340; ++u) {
       if (u > near.x_min && u < near.x_max && v > near.y_min && v < near.y_max) {
-        p.image.at<cv::Vec3b>(v, u) = blue;  // the near cone hides the far one's lower left
-        p.disparity.at<float>(v, u) = 14.f;
+        p.paint(u, v, kBlue, 14.f);  // the near cone hides the far one's lower left
       } else if (in_cone(far, u, v)) {
-        p.image.at<cv::Vec3b>(v, u) = blue;
-        p.disparity.at<float>(v, u) = 10.f;
+        p.paint(u, v, kBlue, 10.f);
       }
     }
   // On its own the far box is mostly the near cone.
-  const auto alone = loc.localize(p.image, cv::Mat(), p.disparity, far, core::ConeClass::kBlue);
+  const auto alone = p.loc.localize(p.image, cv::Mat(), p.disparity, far, core::ConeClass::kBlue);
   ASSERT_TRUE(alone.ok()) << alone.error().message;
   EXPECT_NEAR(alone->disparity_px, 14.0, 0.5);
   // With the frame's boxes the near cone's pixels are left out of the far box.
   const auto told =
-      loc.localize(p.image, cv::Mat(), p.disparity, far, core::ConeClass::kBlue, {far, near});
+      p.loc.localize(p.image, cv::Mat(), p.disparity, far, core::ConeClass::kBlue, {far, near});
   ASSERT_TRUE(told.ok()) << told.error().message;
   EXPECT_NEAR(told->disparity_px, 10.0, 0.5);
   // And the near cone keeps its own box: the far box does not reach lower.
   const auto near_est =
-      loc.localize(p.image, cv::Mat(), p.disparity, near, core::ConeClass::kBlue, {far, near});
+      p.loc.localize(p.image, cv::Mat(), p.disparity, near, core::ConeClass::kBlue, {far, near});
   ASSERT_TRUE(near_est.ok());
   EXPECT_NEAR(near_est->disparity_px, 14.0, 0.5);
 }
