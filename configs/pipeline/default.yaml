@@ -24,6 +24,7 @@ mono:
   keypoint_model: models/keypoints/keypoints.pt
   keypoint_margin: 0.2
   keypoint_threads: 1
+  keypoint_turn_wide_crops: true
   max_range_m: 8
   outside_stereo_max_range_m: 22
   stereo_view_margin_px: 10

@@ -2,6 +2,7 @@
 #include "conesight/keypoints/keypoint_detector.h"
 
 #include <cmath>
+#include <opencv2/core.hpp>
 #include <stdexcept>
 
 #include "conesight/keypoints/heatmap.h"
@@ -84,10 +85,60 @@ std::vector<ConeKeypoints> run(internal::KeypointNet& net, const std::vector<cv:
   return out;
 }
 
+double mean_spread(const ConeKeypoints& k) {
+  double sum = 0;
+  for (double s : k.spread_px) sum += s;
+  return sum / core::kNumKeypoints;
+}
+
+// As run(), but the crops flagged `wide` also run turned by +-90 degrees and keep the
+// sharpest version (KeypointOptions::turn_wide_crops); points in network-input pixels of the
+// crop as given.
+std::vector<ConeKeypoints> run_turning(internal::KeypointNet& net,
+                                       const std::vector<cv::Mat>& crops,
+                                       const std::vector<bool>& wide) {
+  const auto& c = net->config;
+  if (c.input_width != c.input_height) return run(net, crops);
+  std::vector<cv::Mat> batch = crops;
+  std::vector<int> turned(crops.size(), -1);  // batch index of the clockwise copy
+  for (std::size_t i = 0; i < crops.size(); ++i) {
+    if (!wide[i]) continue;
+    turned[i] = static_cast<int>(batch.size());
+    cv::Mat cw, ccw;
+    cv::rotate(crops[i], cw, cv::ROTATE_90_CLOCKWISE);
+    cv::rotate(crops[i], ccw, cv::ROTATE_90_COUNTERCLOCKWISE);
+    batch.push_back(cw);
+    batch.push_back(ccw);
+  }
+  const std::vector<ConeKeypoints> found = run(net, batch);
+  // Input pixel (u', v') of a turned copy is (v', n - 1 - u') (clockwise) or
+  // (n - 1 - v', u') (counter-clockwise) of the crop as given: the input is n x n whatever
+  // the crop's aspect, so the turn commutes with the resize.
+  const double n1 = c.input_width - 1.0;
+  std::vector<ConeKeypoints> out(found.begin(), found.begin() + crops.size());
+  for (std::size_t i = 0; i < crops.size(); ++i) {
+    if (turned[i] < 0) continue;
+    const ConeKeypoints& cw = found[turned[i]];
+    const ConeKeypoints& ccw = found[turned[i] + 1];
+    const double s0 = mean_spread(out[i]), s1 = mean_spread(cw), s2 = mean_spread(ccw);
+    if (s0 <= s1 && s0 <= s2) continue;
+    const bool clockwise = s1 <= s2;
+    ConeKeypoints k = clockwise ? cw : ccw;
+    for (core::Vec2& p : k.points) {
+      p = clockwise ? core::Vec2(p.y(), n1 - p.x()) : core::Vec2(n1 - p.y(), p.x());
+    }
+    out[i] = k;
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<ConeKeypoints> KeypointDetector::detect_crops(const std::vector<cv::Mat>& crops) const {
-  std::vector<ConeKeypoints> out = run(impl_->model.net, crops);
+  std::vector<bool> wide(crops.size(), false);
+  for (std::size_t i = 0; i < crops.size(); ++i)
+    wide[i] = impl_->options.turn_wide_crops && crops[i].cols > crops[i].rows;
+  std::vector<ConeKeypoints> out = run_turning(impl_->model.net, crops, wide);
   const auto& c = config();
   for (std::size_t i = 0; i < out.size(); ++i) {
     CropWindow win;
@@ -115,6 +166,7 @@ std::vector<core::Result<ConeKeypoints>> KeypointDetector::detect(
   const auto& c = config();
   std::vector<cv::Mat> crops;
   std::vector<CropWindow> windows;
+  std::vector<bool> wide;
   std::vector<int> index(boxes.size(), -1);
   for (std::size_t i = 0; i < boxes.size(); ++i) {
     const core::Box& b = boxes[i];
@@ -127,9 +179,10 @@ std::vector<core::Result<ConeKeypoints>> KeypointDetector::detect(
     }
     windows.push_back(crop_window(b, impl_->options.margin, c.input_width, c.input_height));
     crops.push_back(cut_crop(image, windows.back(), c.input_width, c.input_height));
+    wide.push_back(impl_->options.turn_wide_crops && b.width() > b.height());
     index[i] = static_cast<int>(crops.size()) - 1;
   }
-  const std::vector<ConeKeypoints> found = run(impl_->model.net, crops);
+  const std::vector<ConeKeypoints> found = run_turning(impl_->model.net, crops, wide);
   for (std::size_t i = 0; i < boxes.size(); ++i) {
     if (index[i] < 0) {
       out.emplace_back(core::fail("keypoints: box " + std::to_string(i) +

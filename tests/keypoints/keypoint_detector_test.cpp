@@ -98,6 +98,52 @@ TEST(KeypointDetector, PointsComeBackInsideEachBoxWindowAndBadBoxesFailAlone) {
   EXPECT_TRUE(det.detect(image, {}).empty());
 }
 
+TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
+  const fs::path dir = scratch("turn");
+  KeypointNetworkConfig c;
+  c.input_width = c.input_height = 32;
+  c.stem_channels = 8;
+  c.stage_channels = {8, 16};
+  write_untrained_keypoint_model(c, 5, dir / "m.pt");
+  const KeypointDetector det = KeypointDetector::load(dir / "m.pt");
+  KeypointOptions plain_options;
+  plain_options.turn_wide_crops = false;
+  const KeypointDetector plain = KeypointDetector::load(dir / "m.pt", plain_options);
+
+  auto spread = [](const ConeKeypoints& k) {
+    double s = 0;
+    for (double v : k.spread_px) s += v;
+    return s;
+  };
+  int turned_wins = 0;
+  for (int seed = 1; seed <= 8; ++seed) {
+    cv::Mat crop(40, 60, CV_8UC3);  // wider than tall: a cone may lie in it
+    cv::RNG rng(seed);
+    rng.fill(crop, cv::RNG::UNIFORM, 0, 255);
+    cv::Mat cw, ccw;
+    cv::rotate(crop, cw, cv::ROTATE_90_CLOCKWISE);
+    cv::rotate(crop, ccw, cv::ROTATE_90_COUNTERCLOCKWISE);
+    // The three versions on their own (turned crops are tall: not turned again), their points
+    // turned back into the crop's pixels: (x, y) of the clockwise copy is (y, 39 - x) here.
+    std::array<ConeKeypoints, 3> cand = {plain.detect_crops({crop})[0], det.detect_crops({cw})[0],
+                                         det.detect_crops({ccw})[0]};
+    for (core::Vec2& p : cand[1].points) p = core::Vec2(p.y(), 39 - p.x());
+    for (core::Vec2& p : cand[2].points) p = core::Vec2(59 - p.y(), p.x());
+    int best = 0;
+    for (int v = 1; v < 3; ++v)
+      if (spread(cand[v]) < spread(cand[best])) best = v;
+    turned_wins += best != 0;
+
+    const ConeKeypoints got = det.detect_crops({crop})[0];
+    for (int k = 0; k < core::kNumKeypoints; ++k) {
+      EXPECT_NEAR(got.points[k].x(), cand[best].points[k].x(), 1e-3) << "version " << best;
+      EXPECT_NEAR(got.points[k].y(), cand[best].points[k].y(), 1e-3) << "version " << best;
+      EXPECT_NEAR(got.spread_px[k], cand[best].spread_px[k], 1e-6);
+    }
+  }
+  EXPECT_GE(turned_wins, 1);  // the turned-back mapping was exercised
+}
+
 TEST(KeypointDetector, WrongModelFilesAreNamed) {
   const fs::path dir = scratch("bad");
   auto message = [](const fs::path& p) {

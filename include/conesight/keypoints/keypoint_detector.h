@@ -55,6 +55,13 @@ struct KeypointOptions {
   /// the training crops were framed the same way (`dataset export --format keypoints`).
   double margin = 0.2;
   int threads = 0;  ///< libtorch intra-op threads; 0 = leave libtorch's setting alone
+  /// A box (or ready-cut crop) wider than tall may hold a cone lying on its side, which the
+  /// network, trained on upright cones, does not know: its crop also runs turned by +90 and
+  /// -90 degrees, and the version whose heatmaps are sharpest (lowest mean spread) wins, its
+  /// points turned back. Lying cones' points then follow the cone's axis (apex first, left
+  /// and right seen with the apex up). Needs a square network input; costs two more crops
+  /// per wide box. docs/keypoints.md has the measurement.
+  bool turn_wide_crops = true;
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
