@@ -48,13 +48,18 @@ TEST(KeypointNetworkConfig, ValidatesAndCountsItsCost) {
   EXPECT_THROW(keypoint_network_preset("huge"), std::invalid_argument);
 }
 
-TEST(KeypointDetector, PointsComeBackInsideEachBoxWindowAndBadBoxesFailAlone) {
-  const fs::path dir = scratch("detect");
+// An untrained network with a 32x32 input: fast, and enough for the crop/batch/mapping logic.
+void write_small_model(std::uint64_t seed, const fs::path& path) {
   KeypointNetworkConfig c;
   c.input_width = c.input_height = 32;
   c.stem_channels = 8;
   c.stage_channels = {8, 16};
-  write_untrained_keypoint_model(c, 3, dir / "m.pt");
+  write_untrained_keypoint_model(c, seed, path);
+}
+
+TEST(KeypointDetector, PointsComeBackInsideEachBoxWindowAndBadBoxesFailAlone) {
+  const fs::path dir = scratch("detect");
+  write_small_model(3, dir / "m.pt");
   const KeypointDetector det = KeypointDetector::load(dir / "m.pt");
   EXPECT_EQ(det.config().input_width, 32);
   EXPECT_FALSE(det.mean_layout().has_value());  // untrained: no training layout stored
@@ -100,11 +105,7 @@ TEST(KeypointDetector, PointsComeBackInsideEachBoxWindowAndBadBoxesFailAlone) {
 
 TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
   const fs::path dir = scratch("turn");
-  KeypointNetworkConfig c;
-  c.input_width = c.input_height = 32;
-  c.stem_channels = 8;
-  c.stage_channels = {8, 16};
-  write_untrained_keypoint_model(c, 5, dir / "m.pt");
+  write_small_model(5, dir / "m.pt");
   const KeypointDetector det = KeypointDetector::load(dir / "m.pt");
   KeypointOptions plain_options;
   plain_options.turn_wide_crops = false;
