@@ -288,34 +288,36 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
   };
   std::vector<Cluster> clusters(kc);
   for (int i = 0; i < n; ++i) clusters[label[i]].members.push_back(&pts[i]);
+  // Ranking: a cluster of the cone's colour (within hue_tolerance_deg) beats any other; among
+  // those the most points weighted by hue closeness and by lying where the box's own cone lies
+  // (ClusterOptions::hue_sigma_deg and box_centre_sigma say why).
   int chosen = -1;
+  std::pair<int, double> chosen_rank;
   for (int c = 0; c < kc; ++c) {
     Cluster& cl = clusters[c];
     if (cl.members.empty()) continue;
     cl.hue = mean_hue(cl.members);
-    for (const Point* p : cl.members) cl.centroid += p->xyz;
-    cl.centroid /= static_cast<double>(cl.members.size());
+    double u = 0, v = 0;
+    for (const Point* p : cl.members) {
+      cl.centroid += p->xyz;
+      u += p->u;
+      v += p->v;
+    }
+    const double m = static_cast<double>(cl.members.size());
+    cl.centroid /= m;
     if (static_cast<int>(cl.members.size()) < options_.min_points) continue;
-    // Ranking: a cluster of the cone's colour (within hue_tolerance_deg) beats any other; among
-    // those the most points weighted by hue closeness and by lying where the box's own cone lies
-    // (ClusterOptions::hue_sigma_deg and box_centre_sigma say why).
-    auto rank = [&](const Cluster& k) {
-      const double dh = hue_distance(k.hue, target);
-      const bool fits = dh <= options_.hue_tolerance_deg;
-      double u = 0, v = 0;
-      for (const Point* p : k.members) {
-        u += p->u;
-        v += p->v;
-      }
-      const double dx = (u / k.members.size() - 0.5 * (box.x_min + box.x_max)) / box.width();
-      const double dy = (v / k.members.size() - (box.y_min + 0.6 * box.height())) / box.height();
-      const double weight = std::exp(
-          -std::pow(dh / options_.hue_sigma_deg, 2) -
-          (dx * dx + dy * dy) / (2 * options_.box_centre_sigma * options_.box_centre_sigma));
-      return std::pair<int, double>(fits ? 1 : 0,
-                                    fits ? weight * static_cast<double>(k.members.size()) : -dh);
-    };
-    if (chosen < 0 || rank(cl) > rank(clusters[chosen])) chosen = c;
+    const double dh = hue_distance(cl.hue, target);
+    const bool fits = dh <= options_.hue_tolerance_deg;
+    const double dx = (u / m - 0.5 * (box.x_min + box.x_max)) / box.width();
+    const double dy = (v / m - (box.y_min + 0.6 * box.height())) / box.height();
+    const double weight =
+        std::exp(-std::pow(dh / options_.hue_sigma_deg, 2) -
+                 (dx * dx + dy * dy) / (2 * options_.box_centre_sigma * options_.box_centre_sigma));
+    const std::pair<int, double> rank(fits ? 1 : 0, fits ? weight * m : -dh);
+    if (chosen < 0 || rank > chosen_rank) {
+      chosen = c;
+      chosen_rank = rank;
+    }
   }
   if (chosen < 0) return core::fail("no cluster large enough to be a cone");
   const double cone_size = core::cone_geometry(cone_class).height * 1.5;
