@@ -16,7 +16,7 @@ struct EvalDetectorFlags {
   std::string model, json, plots, draw;
   int draw_count = 20;
   std::vector<std::string> data;
-  double min_height = 0;
+  double min_height = 0, match_iou = 0.5;
   std::optional<double> threshold, nms;
 };
 
@@ -32,6 +32,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   for (const auto& d : f.data) sets.push_back(io::open_yolo_dataset(d));
   eval::DetectionMetricsOptions mo;
   mo.min_height_px = f.min_height;
+  mo.iou_threshold = f.match_iou;
   mo.score_threshold = operating;
   int drawn = 0;
   if (!f.draw.empty()) std::filesystem::create_directories(f.draw);
@@ -49,8 +50,9 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   std::cerr << std::fixed << std::setprecision(3) << "eval detector: " << r.images << " images ("
             << r.skipped << " skipped), " << det.backend() << " backend, "
             << r.seconds * 1000 / std::max(1, r.images) << " ms per image\n"
-            << "  mAP@0.5 " << m.map50 << "   at score " << operating << ": precision "
-            << m.precision << ", recall " << m.recall << "\n";
+            << "  mAP@" << std::setprecision(2) << f.match_iou << std::setprecision(3) << " "
+            << m.map50 << "   at score " << operating << ": precision " << m.precision
+            << ", recall " << m.recall << "\n";
   for (int c = 0; c < core::kNumConeClasses; ++c) {
     if (m.truth_count[c] == 0) continue;
     std::cerr << "  " << std::setw(14) << std::left
@@ -68,6 +70,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["model"] = f.model;
   j["backend"] = det.backend();
   j["min_height_px"] = f.min_height;
+  j["match_iou"] = f.match_iou;
   j["score_threshold"] = operating;
   j["nms_iou_threshold"] = dopt.nms_iou_threshold;
   j["images"] = r.images;
@@ -110,6 +113,11 @@ void add_eval_detector_command(CLI::App& ev) {
       ->check(CLI::ExistingDirectory);
   c->add_option("--min-height", f->min_height,
                 "Ignore boxes lower than this on both sides, px (real labels miss far cones)");
+  c->add_option("--match-iou", f->match_iou,
+                "IoU at which a detection matches a truth box (default 0.5; \"map50\" in the "
+                "JSON is the mAP at this IoU): a lower one shows how much of the loss is box "
+                "placement")
+      ->check(CLI::Range(0.05, 0.95));
   c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
   c->add_option("--json", f->json, "Write the metrics here")->required();

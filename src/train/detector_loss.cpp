@@ -1,16 +1,61 @@
 #include "detector_loss.h"
 
+#include <algorithm>
 #include <cmath>
+#include <set>
 
 #include "conesight/detect/boxes.h"
 
 namespace conesight::train::internal {
+
+std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox>>& truth,
+                                       const detect::NetworkConfig& cfg,
+                                       const std::vector<std::pair<long, long>>& head_sizes,
+                                       const LossGains& g) {
+  const int A = cfg.anchors_per_head, K = cfg.num_heads * A;
+  std::vector<Positive> out;
+  std::set<std::pair<int, long>> taken;  // (head, flat index)
+  for (std::size_t b = 0; b < truth.size(); ++b) {
+    for (const auto& box : truth[b]) {
+      const detect::BoxSize size{box.box.width(), box.box.height()};
+      std::vector<std::pair<double, int>> by_fit;  // (size IoU, anchor), best first
+      for (int k = 0; k < K; ++k) by_fit.emplace_back(detect::size_iou(size, cfg.anchors[k]), k);
+      std::stable_sort(by_fit.begin(), by_fit.end(),
+                       [](const auto& x, const auto& y) { return x.first > y.first; });
+      bool have_best = false;
+      for (const auto& [fit, k] : by_fit) {
+        // The best free anchor always trains (two cones of one shape in one cell would
+        // otherwise share a slot and pull it two ways); further ones only if they fit well.
+        if (have_best && !(g.extra_anchor_iou > 0 && fit >= g.extra_anchor_iou)) break;
+        const int h = k / A, a = k % A;
+        const long H = head_sizes[h].first, W = head_sizes[h].second;
+        const double stride = cfg.head_stride(h);
+        detect::BoxEncoding e = detect::encode_box(box.box, cfg.anchors[k], stride);
+        e.cell_x = std::clamp<int>(e.cell_x, 0, static_cast<int>(W) - 1);
+        e.cell_y = std::clamp<int>(e.cell_y, 0, static_cast<int>(H) - 1);
+        const long idx = ((static_cast<long>(b) * A + a) * H + e.cell_y) * W + e.cell_x;
+        if (!taken.insert({h, idx}).second) continue;
+        const double cx = (box.box.x_min + box.box.x_max) / 2 + 0.5;
+        const double cy = (box.box.y_min + box.box.y_max) / 2 + 0.5;
+        out.push_back({h, idx, static_cast<float>(std::clamp(cx / stride - e.cell_x, 0.0, 1.0)),
+                       static_cast<float>(std::clamp(cy / stride - e.cell_y, 0.0, 1.0)),
+                       static_cast<float>(e.tw), static_cast<float>(e.th),
+                       static_cast<long>(box.cone_class)});
+        have_best = true;
+      }
+    }
+  }
+  return out;
+}
 
 LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
                     const std::vector<std::vector<io::YoloBox>>& truth,
                     const detect::NetworkConfig& cfg, const LossGains& g) {
   const int A = cfg.anchors_per_head, C = cfg.num_classes, per = 5 + C;
   const long B = heads.at(0).size(0);
+  std::vector<std::pair<long, long>> head_sizes;
+  for (const auto& t : heads) head_sizes.emplace_back(t.size(2), t.size(3));
+  const std::vector<Positive> positives = assign_positives(truth, cfg, head_sizes, g);
   std::vector<torch::Tensor> pos_pred, bg_logits;
   std::vector<float> t_xy, t_wh;
   std::vector<long> t_cls;
@@ -21,33 +66,12 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
     torch::Tensor p = heads[h].view({B, A, per, H, W}).permute({0, 1, 3, 4, 2}).contiguous();
     torch::Tensor flat = p.view({-1, per});
     std::vector<long> pos_index;
-    for (long b = 0; b < B; ++b) {
-      for (const auto& box : truth[b]) {
-        const detect::BoxSize size{box.box.width(), box.box.height()};
-        int best = 0;
-        double best_iou = -1;
-        for (int k = 0; k < cfg.num_heads * A; ++k) {
-          const double v = detect::size_iou(size, cfg.anchors[k]);
-          if (v > best_iou) {
-            best_iou = v;
-            best = k;
-          }
-        }
-        if (best / A != h) continue;
-        const int a = best % A;
-        detect::BoxEncoding e = detect::encode_box(box.box, cfg.anchors[best], stride);
-        e.cell_x = std::clamp<int>(e.cell_x, 0, static_cast<int>(W) - 1);
-        e.cell_y = std::clamp<int>(e.cell_y, 0, static_cast<int>(H) - 1);
-        const double cx = (box.box.x_min + box.box.x_max) / 2 + 0.5;
-        const double cy = (box.box.y_min + box.box.y_max) / 2 + 0.5;
-        const long idx = ((b * A + a) * H + e.cell_y) * W + e.cell_x;
-        pos_index.push_back(idx);
-        t_xy.push_back(static_cast<float>(std::clamp(cx / stride - e.cell_x, 0.0, 1.0)));
-        t_xy.push_back(static_cast<float>(std::clamp(cy / stride - e.cell_y, 0.0, 1.0)));
-        t_wh.push_back(static_cast<float>(e.tw));
-        t_wh.push_back(static_cast<float>(e.th));
-        t_cls.push_back(static_cast<long>(box.cone_class));
-      }
+    for (const Positive& q : positives) {
+      if (q.head != h) continue;
+      pos_index.push_back(q.index);
+      t_xy.insert(t_xy.end(), {q.tx, q.ty});
+      t_wh.insert(t_wh.end(), {q.tw, q.th});
+      t_cls.push_back(q.cls);
     }
     // Background: not a positive, and the predicted box overlaps no cone by ignore_iou.
     torch::Tensor is_bg = torch::ones({B * A * H * W}, torch::kBool);

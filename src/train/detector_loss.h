@@ -3,7 +3,7 @@
 //   g_cls*CE(class) + g_BG*BCE(background conf) + g_FG*BCE(foreground conf)
 //   + g_xy*(MSE x + MSE y) + g_wh*(MSE w + MSE h)
 // Each term is a mean over its own elements: x, y, w, h, class and foreground over the
-// anchors that hold a cone (the best anchor by shape, at the cell of the cone's centre),
+// anchors that hold a cone (assign_positives),
 // background over all other anchors except those whose predicted box already overlaps a cone
 // by ignore_iou (YOLOv3's ignore rule). The paper's gains were tuned for these means.
 
@@ -16,6 +16,24 @@
 #include "conesight/train/detector_training.h"
 
 namespace conesight::train::internal {
+
+/// One anchor slot that holds a cone: its targets (x, y as offsets in the cell, w, h as log
+/// ratios to the anchor) and class.
+struct Positive {
+  int head = 0;
+  long index = 0;  ///< into the head's [B, A, H, W] cells
+  float tx = 0, ty = 0, tw = 0, th = 0;
+  long cls = 0;
+};
+
+/// Which anchor slots train on which cone: each cone its best-fitting anchor by shape (size
+/// IoU) at the cell of its centre, the next best one when that slot is already another cone's,
+/// and every further anchor whose size IoU is at least gains.extra_anchor_iou (0: none, the
+/// YOLOv3 rule). head_sizes: (H, W) of each head.
+std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox>>& truth,
+                                       const detect::NetworkConfig& config,
+                                       const std::vector<std::pair<long, long>>& head_sizes,
+                                       const LossGains& gains);
 
 struct LossTerms {
   torch::Tensor total, xy, wh, cls, fg, bg;  // scalars; the terms before their gains

@@ -27,6 +27,7 @@ std::string DetectorTrainOptions::validate() const {
     return "network: " + why;
   }
   if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
+  if (!(anchor_min_height_px >= 0)) return "anchor_min_height_px: must be >= 0";
   if (!(gains.cls >= 0 && gains.bg >= 0 && gains.fg >= 0 && gains.xy >= 0 && gains.wh >= 0)) {
     return "loss gains must be >= 0";
   }
@@ -226,7 +227,12 @@ TrainResult train_detector(const DetectorTrainOptions& o,
     detect::NetworkConfig cfg = o.network;
     if (o.anchors_from_data) {
       if (sizes.empty()) throw std::runtime_error("train detector: the training data has no boxes");
-      const auto a = detect::kmeans_anchors(sizes, cfg.num_heads * cfg.anchors_per_head, o.seed);
+      std::vector<detect::BoxSize> tall;
+      for (const auto& s : sizes)
+        if (s.height >= o.anchor_min_height_px) tall.push_back(s);
+      // A set of only tiny cones still gets anchors, from all of its boxes.
+      if (tall.size() < sizes.size() / 10 + 1) tall = sizes;
+      const auto a = detect::kmeans_anchors(tall, cfg.num_heads * cfg.anchors_per_head, o.seed);
       if (static_cast<int>(a.anchors.size()) == cfg.num_heads * cfg.anchors_per_head) {
         cfg.anchors = a.anchors;
       }
@@ -466,6 +472,8 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           o.gains.wh = x;
         else if (k == "ignore_iou")
           o.gains.ignore_iou = x;
+        else if (k == "extra_anchor_iou")
+          o.gains.extra_anchor_iou = x;
         else
           throw core::ConfigError(f, full, "unknown key");
       }
@@ -512,6 +520,8 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       continue;
     } else if (key == "anchors_from_data")
       o.anchors_from_data = yaml_scalar<bool>(v, f, key);
+    else if (key == "anchor_min_height_px")
+      o.anchor_min_height_px = yaml_scalar<double>(v, f, key);
     else if (key == "val_min_height_px")
       o.val_min_height_px = yaml_scalar<double>(v, f, key);
     else

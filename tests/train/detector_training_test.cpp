@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -145,7 +146,8 @@ double max_grad(const std::vector<torch::Tensor>& heads) {
 TEST(DetectorLoss, ZeroWithZeroGradientAtAPerfectPrediction) {
   const detect::NetworkConfig c = small_net(64, 32);
   PerfectHeads p = perfect(c);
-  const LossGains g;
+  LossGains g;
+  g.extra_anchor_iou = 0;  // perfect() fills the best anchor of each cone only
   internal::LossTerms L = internal::yolo_loss(p.heads, p.truth, c, g);
   L.total.backward();
   // float32: sigmoid(logit(f)) returns f to ~1e-8, which is what is left of the gradient.
@@ -157,7 +159,8 @@ TEST(DetectorLoss, ZeroWithZeroGradientAtAPerfectPrediction) {
 
 TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
   const detect::NetworkConfig c = small_net(64, 32);
-  const LossGains g;
+  LossGains g;
+  g.extra_anchor_iou = 0;
   // Each perturbation moves one term off its optimum.
   const std::vector<std::pair<std::string, std::function<void(torch::Tensor&)>>> cases = {
       {"xy", [](torch::Tensor& t) { t.add_(0.7); }},  // shifts every channel incl. x, y
@@ -189,6 +192,59 @@ TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
   EXPECT_GT(bad.cls.item<double>(), 10.0);
   EXPECT_NEAR(bad.total.item<double>(), bad.cls.item<double>(), 1e-9);
   EXPECT_LT(ok.cls.item<double>(), 1e-9);
+}
+
+// Anchors growing by 1.5x (neighbours' size IoU 0.44), except that anchor 2 is anchor 1
+// grown by 10 % (size IoU 0.83 with it).
+detect::NetworkConfig spaced_anchors(const detect::NetworkConfig& base) {
+  detect::NetworkConfig c = base;
+  for (std::size_t k = 0; k < c.anchors.size(); ++k) {
+    c.anchors[k] = {4 * std::pow(1.5, k), 6 * std::pow(1.5, k)};
+  }
+  c.anchors[2] = {c.anchors[1].width * 1.1, c.anchors[1].height * 1.1};
+  return c;
+}
+
+std::vector<std::pair<long, long>> head_sizes(const detect::NetworkConfig& c) {
+  std::vector<std::pair<long, long>> s;
+  for (int h = 0; h < c.num_heads; ++h) {
+    s.emplace_back(c.input_height / c.head_stride(h), c.input_width / c.head_stride(h));
+  }
+  return s;
+}
+
+TEST(DetectorLoss, TwoConesOfOneShapeInOneCellTrainTwoSlots) {
+  const detect::NetworkConfig c = spaced_anchors(small_net(64, 32));
+  const double w = c.anchors[0].width, h = c.anchors[0].height;
+  // Two cones 1 px apart: the same cell of the finest head, the same best anchor (0).
+  const std::vector<std::vector<io::YoloBox>> truth = {
+      {{core::ConeClass::kBlue, {20, 10, 20 + w, 10 + h}},
+       {core::ConeClass::kYellow, {21, 10, 21 + w, 10 + h}}}};
+  const auto pos = internal::assign_positives(truth, c, head_sizes(c), LossGains{});
+  ASSERT_EQ(pos.size(), 2u);
+  EXPECT_EQ(pos[0].cls, static_cast<long>(core::ConeClass::kBlue));
+  EXPECT_EQ(pos[1].cls, static_cast<long>(core::ConeClass::kYellow));
+  EXPECT_FALSE(pos[0].head == pos[1].head && pos[0].index == pos[1].index);
+  // The first keeps its best anchor: log ratios 0 to it.
+  EXPECT_NEAR(pos[0].tw, 0, 1e-6);
+  EXPECT_NEAR(pos[0].th, 0, 1e-6);
+  EXPECT_GT(std::abs(pos[1].tw) + std::abs(pos[1].th), 0.1);
+}
+
+TEST(DetectorLoss, ExtraAnchorsTrainOnlyWhereTheShapeFits) {
+  const detect::NetworkConfig c = spaced_anchors(small_net(64, 32));
+  const double w = c.anchors[1].width, h = c.anchors[1].height;
+  const std::vector<std::vector<io::YoloBox>> truth = {
+      {{core::ConeClass::kOrange, {30, 8, 30 + w, 8 + h}}}};
+  LossGains g;
+  g.extra_anchor_iou = 0;
+  EXPECT_EQ(internal::assign_positives(truth, c, head_sizes(c), g).size(), 1u);
+  g.extra_anchor_iou = 0.6;  // anchor 2 fits by 0.83, the others by <= 0.44
+  const auto pos = internal::assign_positives(truth, c, head_sizes(c), g);
+  ASSERT_EQ(pos.size(), 2u);
+  EXPECT_NEAR(pos[1].tw, std::log(1 / 1.1), 1e-5);
+  g.extra_anchor_iou = 0.9;
+  EXPECT_EQ(internal::assign_positives(truth, c, head_sizes(c), g).size(), 1u);
 }
 
 // --- training --------------------------------------------------------------------------
@@ -258,26 +314,23 @@ TEST(DetectorTraining, SameSeedSameRunAndResumeContinuesExactly) {
   EXPECT_EQ(rows, 4);
 }
 
-TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
-  const fs::path data = write_dataset("export_data", 4, 96, 64, 13);
-  DetectorTrainOptions o = quick_options(data, scratch("export_run"), 96, 64);
-  o.epochs = 2;  // batch-norm statistics away from their initial values
-  const TrainResult r = train_detector(o, quiet);
-  const fs::path stem = scratch("export_out") / "tiny";
-  detect::export_darknet(r.model, stem);
+// The exported network gives the native one's detections (each has its twin), on an image
+// of the training size and on one that needs padding.
+void expect_same_detections(const fs::path& native_model, const fs::path& exported,
+                            const fs::path& data) {
   detect::DetectorOptions opt;
   opt.score_threshold = 0.002;  // a barely trained net: low scores
   opt.nms_iou_threshold = 1.0;  // no suppression, so that tiny differences cannot flip it
   opt.max_detections = 5000;
-  detect::Detector native = detect::Detector::load(r.model, opt);
-  detect::Detector dnn = detect::Detector::load(stem.string() + ".cfg", opt);
+  detect::Detector native = detect::Detector::load(native_model, opt);
+  detect::Detector dnn = detect::Detector::load(exported, opt);
   EXPECT_EQ(dnn.backend(), "opencv-dnn");
   cv::Mat img = cv::imread((data / "images" / "1.png").string());
   cv::Mat odd;  // a size that needs padding
   cv::copyMakeBorder(img, odd, 0, 7, 0, 11, cv::BORDER_REFLECT);
   for (const cv::Mat& im : {img, odd}) {
     const auto a = native.detect(im), b = dnn.detect(im);
-    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_TRUE(a.ok() && b.ok()) << (b.ok() ? "" : b.error().message);
     ASSERT_GT(a->size(), 0u);
     // Same count up to detections sitting on the threshold; each has its twin.
     EXPECT_NEAR(static_cast<double>(a->size()), static_cast<double>(b->size()),
@@ -295,6 +348,20 @@ TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
     }
     EXPECT_GE(twins, static_cast<int>(0.99 * a->size()));
   }
+}
+
+TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
+  const fs::path data = write_dataset("export_data", 4, 96, 64, 13);
+  DetectorTrainOptions o = quick_options(data, scratch("export_run"), 96, 64);
+  o.epochs = 2;  // batch-norm statistics away from their initial values
+  const TrainResult r = train_detector(o, quiet);
+  const fs::path stem = scratch("export_out") / "tiny";
+  detect::export_darknet(r.model, stem);
+  expect_same_detections(r.model, stem.string() + ".cfg", data);
+  // The same network through ONNX (no other tool here writes ONNX files).
+  const fs::path onnx = scratch("export_onnx") / "tiny";
+  detect::export_onnx(r.model, onnx);
+  expect_same_detections(r.model, onnx.string() + ".onnx", data);
 }
 
 TEST(DetectorTraining, DarknetYoloLayersAreDecodedByOpenCv) {

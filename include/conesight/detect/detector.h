@@ -96,4 +96,12 @@ std::vector<Detection> decode_heads(const std::vector<HeadView>& heads, const Ne
 void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem,
                     bool yolo_layers = false);
 
+/// Writes the conesight `.pt` detector `model` as `<out_stem>.onnx` (ONNX opset 11: Conv with
+/// the batch norms folded in, LeakyRelu, Add, Concat, Resize; input "images" [1, 3, H, W] RGB
+/// in 0..1, outputs "head0".. the raw heads, finest first) and `<out_stem>.json` (the head
+/// layout and anchors, which Detector::load needs beside an .onnx of raw heads). For runtimes
+/// that read ONNX (OpenCV DNN here; ONNX Runtime, TensorRT). Throws std::runtime_error naming
+/// the file for a model that cannot be read or written.
+void export_onnx(const std::filesystem::path& model, const std::filesystem::path& out_stem);
+
 }  // namespace conesight::detect

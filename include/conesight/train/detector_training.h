@@ -28,11 +28,19 @@ struct LossGains {
   double xy = 1.92;
   double wh = 1.33;
   double ignore_iou = 0.5;  ///< a predicted box overlapping a cone this much is not background
+  /// Besides its best anchor, a cone also trains every anchor (any head) whose shape fits it
+  /// by at least this size IoU; 0 = the best anchor only (YOLOv3's rule).
+  double extra_anchor_iou = 0;
 };
 
 struct DetectorTrainOptions : TrainLoopOptions {
   detect::NetworkConfig network = detect::compact_network();
-  bool anchors_from_data = true;   ///< k-means (k = heads x anchors) on the training boxes
+  bool anchors_from_data = true;  ///< k-means (k = heads x anchors) on the training boxes
+  /// k-means sees only training boxes at least this tall (px, after scaling). Far cones of a
+  /// few pixels are the bulk of a track's boxes; left in, they pull the finest head's anchors
+  /// down to 2-5 px and push the 10-30 px cones, whose boxes the car needs precisely, to the
+  /// coarse heads. Smaller boxes still train, on the smallest anchor.
+  double anchor_min_height_px = 8;
   std::string optimizer = "adam";  ///< "adam" or "sgd" (momentum 0.9, Nesterov)
   double val_min_height_px = 0;    ///< validation ignores smaller boxes (both sides)
   LossGains gains;
