@@ -43,6 +43,10 @@ void BM_Detector(benchmark::State& state, const std::string& preset, const std::
     const fs::path stem = fs::temp_directory_path() / ("conesight_bench_dnn_" + preset);
     conesight::detect::export_darknet(model, stem);
     model = stem.string() + ".cfg";
+  } else if (backend == "opencv-dnn-onnx") {
+    const fs::path stem = fs::temp_directory_path() / ("conesight_bench_onnx_" + preset);
+    conesight::detect::export_onnx(model, stem);
+    model = stem.string() + ".onnx";
   }
   Detector det = Detector::load(model);
   const int batch = static_cast<int>(state.range(0));
@@ -61,6 +65,11 @@ BENCHMARK_CAPTURE(BM_Detector, compact_libtorch, std::string("compact"), std::st
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn, std::string("compact"),
                   std::string("opencv-dnn"))
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn_onnx, std::string("compact"),
+                  std::string("opencv-dnn-onnx"))
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

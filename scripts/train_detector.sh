@@ -76,13 +76,22 @@ if [[ " $stages " == *" train "* ]]; then
 fi
 
 if [[ " $stages " == *" eval "* ]]; then
-  # Held-out test seeds (never used for training or validation).
-  make_split test 9100 9103 30
+  # Held-out test seeds (never used for training or validation): 9100..9107 cover every
+  # track kind of track_of (acceleration, skidpad, the two track maps, four autocross).
+  make_split test 9100 9107 30
   targs=()
-  for d in "$work"/prepared/test-*; do targs+=(--data "$d"); done
+  for seed in $(seq 9100 9107); do
+    targs+=(--data "$work/prepared/test-mono-$seed" --data "$work/prepared/test-stereo-$seed")
+  done
   model="${MODEL:-$root/models/detector/compact.pt}"
   "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 \
     --json "$work/eval_synthetic.json" --plots "$work/plots_synthetic"
+  # And each test recording alone (mono + stereo-left), so that a hard track kind shows.
+  for seed in $(seq 9100 9107); do
+    "$cs" eval detector --model "$model" --data "$work/prepared/test-mono-$seed" \
+      --data "$work/prepared/test-stereo-$seed" --min-height 10 \
+      --json "$work/eval_synthetic_$seed.json" 2>&1 | grep "mAP" | sed "s|^|  $seed $(basename "$(track_of "$seed")" .csv):|"
+  done
   if [[ -d "$root/../shared/data/real/bgracing" ]]; then
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
       --min-height 8 --json "$work/eval_bgracing.json" --plots "$work/plots_bgracing"

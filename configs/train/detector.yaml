@@ -10,6 +10,7 @@ network:
   # input_width: 800
   # input_height: 320
 anchors_from_data: true    # k-means (9 anchors) on the training boxes
+anchor_min_height_px: 8    # ... at least this tall (far cones of 2-7 px would pull them down)
 optimizer: adam            # adam (paper) | sgd (momentum 0.9, Nesterov: the paper's comparison)
 learning_rate: 0.001       # peak; linear warm-up, then cosine down to 5 %
 weight_decay: 0
@@ -28,6 +29,7 @@ loss:                      # the paper's five-term loss: gains of each term
   xy: 1.92
   wh: 1.33
   ignore_iou: 0.5          # predicted boxes overlapping a cone this much are not background
+  extra_anchor_iou: 0.2    # besides its best anchor a cone trains every anchor fitting it this well
 augment:
   enabled: true
   scale_min: 0.6

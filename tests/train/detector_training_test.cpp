@@ -180,7 +180,7 @@ TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
   // A wrong class alone: only the class term rises.
   PerfectHeads p = perfect(c);
   internal::LossTerms ok = internal::yolo_loss(p.heads, p.truth, c, g);
-  LossGains only_cls{1, 0, 0, 0, 0, 0.5};
+  LossGains only_cls{1, 0, 0, 0, 0, 0.5, 0};
   {
     torch::NoGradGuard ng;
     for (auto& t : p.heads) {  // swaps which class is confident, at every anchor
@@ -220,7 +220,9 @@ TEST(DetectorLoss, TwoConesOfOneShapeInOneCellTrainTwoSlots) {
   const std::vector<std::vector<io::YoloBox>> truth = {
       {{core::ConeClass::kBlue, {20, 10, 20 + w, 10 + h}},
        {core::ConeClass::kYellow, {21, 10, 21 + w, 10 + h}}}};
-  const auto pos = internal::assign_positives(truth, c, head_sizes(c), LossGains{});
+  LossGains g;
+  g.extra_anchor_iou = 0;  // the best anchor of each cone only
+  const auto pos = internal::assign_positives(truth, c, head_sizes(c), g);
   ASSERT_EQ(pos.size(), 2u);
   EXPECT_EQ(pos[0].cls, static_cast<long>(core::ConeClass::kBlue));
   EXPECT_EQ(pos[1].cls, static_cast<long>(core::ConeClass::kYellow));

@@ -30,7 +30,7 @@ struct LossGains {
   double ignore_iou = 0.5;  ///< a predicted box overlapping a cone this much is not background
   /// Besides its best anchor, a cone also trains every anchor (any head) whose shape fits it
   /// by at least this size IoU; 0 = the best anchor only (YOLOv3's rule).
-  double extra_anchor_iou = 0;
+  double extra_anchor_iou = 0.2;
 };
 
 struct DetectorTrainOptions : TrainLoopOptions {
