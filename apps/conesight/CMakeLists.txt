@@ -87,6 +87,17 @@ if(CONESIGHT_ENABLE_TESTS)
   set_tests_properties(cli.eval.detector.darknet PROPERTIES DEPENDS cli.export.detector
     FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
     PASS_REGULAR_EXPRESSION "opencv-dnn backend")
+  add_test(NAME cli.export.detector.onnx COMMAND conesight export detector
+    --model ${smoke}/train/model.pt --out ${smoke}/onnx/tiny --format onnx)
+  set_tests_properties(cli.export.detector.onnx PROPERTIES DEPENDS cli.train.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "wrote .*tiny.onnx")
+  add_test(NAME cli.eval.detector.onnx COMMAND conesight eval detector
+    --model ${smoke}/onnx/tiny.onnx --data ${smoke}/yolo --match-iou 0.3
+    --json ${smoke}/detector_onnx.json)
+  set_tests_properties(cli.eval.detector.onnx PROPERTIES DEPENDS cli.export.detector.onnx
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "opencv-dnn backend.*mAP@0.3 ")
   add_test(NAME cli.eval.detector.bad_model COMMAND conesight eval detector
     --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/yolo --json ${smoke}/never.json)
   set_tests_properties(cli.eval.detector.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording

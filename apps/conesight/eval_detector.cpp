@@ -50,9 +50,9 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   std::cerr << std::fixed << std::setprecision(3) << "eval detector: " << r.images << " images ("
             << r.skipped << " skipped), " << det.backend() << " backend, "
             << r.seconds * 1000 / std::max(1, r.images) << " ms per image\n"
-            << "  mAP@" << std::setprecision(2) << f.match_iou << std::setprecision(3) << " "
-            << m.map50 << "   at score " << operating << ": precision " << m.precision
-            << ", recall " << m.recall << "\n";
+            << "  mAP@" << std::defaultfloat << f.match_iou << std::fixed << " " << m.map50
+            << "   at score " << operating << ": precision " << m.precision << ", recall "
+            << m.recall << "\n";
   for (int c = 0; c < core::kNumConeClasses; ++c) {
     if (m.truth_count[c] == 0) continue;
     std::cerr << "  " << std::setw(14) << std::left

@@ -28,6 +28,9 @@ std::string DetectorTrainOptions::validate() const {
   }
   if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
   if (!(anchor_min_height_px >= 0)) return "anchor_min_height_px: must be >= 0";
+  if (!(gains.extra_anchor_iou >= 0 && gains.extra_anchor_iou <= 1)) {
+    return "loss.extra_anchor_iou: must be in 0..1 (0: the best anchor only)";
+  }
   if (!(gains.cls >= 0 && gains.bg >= 0 && gains.fg >= 0 && gains.xy >= 0 && gains.wh >= 0)) {
     return "loss gains must be >= 0";
   }
@@ -269,7 +272,10 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"bg", o.gains.bg},
                           {"fg", o.gains.fg},
                           {"xy", o.gains.xy},
-                          {"wh", o.gains.wh}}},
+                          {"wh", o.gains.wh},
+                          {"ignore_iou", o.gains.ignore_iou},
+                          {"extra_anchor_iou", o.gains.extra_anchor_iou}}},
+                        {"anchor_min_height_px", o.anchor_min_height_px},
                         {"augment", o.augment.enabled}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
