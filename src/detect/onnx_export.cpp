@@ -2,7 +2,7 @@
 // sidecar .json the OpenCV DNN backend reads. No ONNX library is packaged for C++ on Debian,
 // and the few messages needed (model, graph, node, attribute, tensor, value info) are small,
 // so the protobuf wire format is written here directly (onnx.proto3 field numbers).
-// Batch norms are folded into their convolutions, as the inference path does.
+// Batch norms are folded into their convolutions by the inference path's own fuse().
 #include <cstring>
 #include <fstream>
 #include <string>
@@ -101,12 +101,8 @@ class OnnxWriter {
  public:
   /// conv + folded batch norm + leaky ReLU; returns the output's name.
   std::string conv_bn(const internal::ConvBn& c, const std::string& in) {
-    torch::NoGradGuard no_grad;
-    const auto& bn = c->bn;
-    const torch::Tensor scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
-    const torch::Tensor w = c->conv->weight * scale.view({-1, 1, 1, 1});
-    const torch::Tensor b = bn->bias - bn->running_mean * scale;
-    const std::string y = conv(in, w, b, c->kernel, c->stride);
+    // The weights ConvBnImpl::fuse() folded (export_onnx fuses the loaded network first).
+    const std::string y = conv(in, c->fused_weight, c->fused_bias, c->kernel, c->stride);
     return node("LeakyRelu", {y}, {attr_float("alpha", static_cast<float>(c->slope))});
   }
   std::string head(const torch::nn::Conv2d& c, const std::string& in) {
@@ -198,6 +194,7 @@ void export_onnx(const std::filesystem::path& model, const std::filesystem::path
   internal::LoadedModel m = internal::load_model(model);
   const NetworkConfig& cfg = m.config;
   auto& net = m.net;
+  net->fuse();
   OnnxWriter w;
   // The same walk as YoloNetImpl::forward.
   std::string x = w.conv_bn(net->stem, "images");
