@@ -68,13 +68,15 @@ class DarknetWriter {
   int layer_ = 0;
 };
 
+}  // namespace
+
+namespace internal {
 void write_file(const std::filesystem::path& p, const void* data, std::size_t n) {
   std::ofstream out(p, std::ios::binary | std::ios::trunc);
   out.write(static_cast<const char*>(data), static_cast<std::streamsize>(n));
   if (!out) throw std::runtime_error(p.string() + ": cannot write");
 }
-
-}  // namespace
+}  // namespace internal
 
 void export_darknet(const std::filesystem::path& model, const std::filesystem::path& out_stem,
                     bool yolo_layers) {
@@ -120,25 +122,25 @@ void export_darknet(const std::filesystem::path& model, const std::filesystem::p
   std::error_code ec;
   if (!dir.empty()) std::filesystem::create_directories(dir, ec);
   const std::string cfg_text = w.cfg_.str();
-  write_file(out_stem.string() + ".cfg", cfg_text.data(), cfg_text.size());
+  internal::write_file(out_stem.string() + ".cfg", cfg_text.data(), cfg_text.size());
   // Darknet weights header: major, minor, revision (int32), images seen (uint64).
   std::vector<char> bytes(12 + 8 + w.weights_.size() * sizeof(float), 0);
   const std::int32_t version[3] = {0, 2, 0};
   std::memcpy(bytes.data(), version, sizeof(version));
   std::memcpy(bytes.data() + 20, w.weights_.data(), w.weights_.size() * sizeof(float));
-  write_file(out_stem.string() + ".weights", bytes.data(), bytes.size());
+  internal::write_file(out_stem.string() + ".weights", bytes.data(), bytes.size());
   if (yolo_layers) {
     std::string names;
     for (int c = 0; c < cfg.num_classes; ++c) {
       names += std::string(core::cone_class_name(static_cast<core::ConeClass>(c))) + "\n";
     }
-    write_file(out_stem.string() + ".names", names.data(), names.size());
+    internal::write_file(out_stem.string() + ".names", names.data(), names.size());
     std::error_code ec;
     std::filesystem::remove(out_stem.string() + ".json", ec);  // the .json would take precedence
   } else {
     const std::string side =
         nlohmann::json{{"network", to_json(cfg)}, {"source", model.filename().string()}}.dump(2);
-    write_file(out_stem.string() + ".json", side.data(), side.size());
+    internal::write_file(out_stem.string() + ".json", side.data(), side.size());
   }
 }
 

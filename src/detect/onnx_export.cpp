@@ -182,12 +182,6 @@ class OnnxWriter {
   std::size_t nodes_ = 0;
 };
 
-void write_file(const std::filesystem::path& p, const std::string& data) {
-  std::ofstream out(p, std::ios::binary | std::ios::trunc);
-  out.write(data.data(), static_cast<std::streamsize>(data.size()));
-  if (!out) throw std::runtime_error(p.string() + ": cannot write");
-}
-
 }  // namespace
 
 void export_onnx(const std::filesystem::path& model, const std::filesystem::path& out_stem) {
@@ -223,11 +217,11 @@ void export_onnx(const std::filesystem::path& model, const std::filesystem::path
   if (!out_stem.parent_path().empty()) {
     std::filesystem::create_directories(out_stem.parent_path(), ec);
   }
-  write_file(out_stem.string() + ".onnx",
-             w.model("images", {1, 3, cfg.input_height, cfg.input_width}, cfg.name));
-  write_file(
-      out_stem.string() + ".json",
-      nlohmann::json{{"network", to_json(cfg)}, {"source", model.filename().string()}}.dump(2));
+  const std::string onnx = w.model("images", {1, 3, cfg.input_height, cfg.input_width}, cfg.name);
+  internal::write_file(out_stem.string() + ".onnx", onnx.data(), onnx.size());
+  const std::string side =
+      nlohmann::json{{"network", to_json(cfg)}, {"source", model.filename().string()}}.dump(2);
+  internal::write_file(out_stem.string() + ".json", side.data(), side.size());
 }
 
 }  // namespace conesight::detect

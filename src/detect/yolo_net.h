@@ -66,6 +66,10 @@ struct LoadedModel {
 /// renamed into place). Throws std::runtime_error naming the file.
 void save_model(const YoloNet& net, const nlohmann::json& metadata,
                 const std::filesystem::path& path);
+/// Writes `n` bytes to `path` (replacing it); the exports' files. Throws std::runtime_error
+/// naming the file when it cannot be written.
+void write_file(const std::filesystem::path& path, const void* data, std::size_t n);
+
 /// Reads a file written by save_model. Throws std::runtime_error naming the file and the
 /// problem: not a conesight model, a bad configuration, a missing parameter, a parameter of
 /// the wrong shape.
