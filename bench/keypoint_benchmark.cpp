@@ -1,7 +1,8 @@
 // Latency of the keypoint network for one frame: 20 cones (the paper's load) cut from a
 // 1600x640 mono image, resized and run as one batch, soft-argmax and mapping back included;
 // 2 threads. The shipped model when it is there, otherwise an untrained network of the preset
-// (the cost does not depend on the weights).
+// (the cost does not depend on the weights). The second argument: how many of the boxes are
+// wider than tall (a lying cone's), each of which also runs turned (KeypointOptions).
 //   build/bench/keypoint_benchmark [--benchmark_repetitions=5]
 #include <benchmark/benchmark.h>
 
@@ -33,9 +34,9 @@ void BM_Keypoints(benchmark::State& state, const std::string& preset) {
   cv::GaussianBlur(image, image, cv::Size(0, 0), 2);
   // Cones from 15 to 200 px tall across the image, as on a track.
   std::vector<conesight::core::Box> boxes;
-  const int n = static_cast<int>(state.range(0));
+  const int n = static_cast<int>(state.range(0)), wide = static_cast<int>(state.range(1));
   for (int i = 0; i < n; ++i) {
-    const double h = 15 + 185.0 * i / std::max(1, n - 1), w = 0.7 * h;
+    const double h = 15 + 185.0 * i / std::max(1, n - 1), w = (i < wide ? 1.5 : 0.7) * h;
     const double x = 40 + (1500.0 - w) * i / std::max(1, n - 1), y = 620 - h - 60 * (i % 3);
     boxes.push_back({x, y, x + w, y + h});
   }
@@ -43,15 +44,17 @@ void BM_Keypoints(benchmark::State& state, const std::string& preset) {
   for (auto _ : state) benchmark::DoNotOptimize(det.detect(image, boxes));
   state.counters["MFLOP_per_crop"] = det.config().mflops();
   state.counters["crops"] = n;
+  state.counters["wide"] = wide;
 }
 
 BENCHMARK_CAPTURE(BM_Keypoints, compact, std::string("compact"))
-    ->Arg(20)
-    ->Arg(1)
+    ->Args({20, 0})
+    ->Args({1, 0})
+    ->Args({20, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Keypoints, rektnet, std::string("rektnet"))
-    ->Arg(20)
+    ->Args({20, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

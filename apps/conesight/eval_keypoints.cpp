@@ -18,6 +18,7 @@ struct EvalKeypointFlags {
   std::string model, json, plots, baseline_from;
   std::vector<std::string> data;
   int samples = 24;
+  keypoints::KeypointOptions options;
 };
 
 /// Mean layout of a dataset's points, fractions of the crop (the baseline without a model's).
@@ -41,7 +42,7 @@ eval::KeypointArray layout_of(const std::string& path) {
 }
 
 void run_eval_keypoints(const EvalKeypointFlags& f) {
-  const keypoints::KeypointDetector det = keypoints::KeypointDetector::load(f.model);
+  const keypoints::KeypointDetector det = keypoints::KeypointDetector::load(f.model, f.options);
   std::vector<io::KeypointDataset> sets;
   for (const auto& d : f.data) sets.push_back(io::open_keypoint_dataset(d));
   std::optional<eval::KeypointArray> layout =
@@ -137,6 +138,12 @@ void add_eval_keypoints_command(CLI::App& ev) {
   c->add_option("--baseline-from", f->baseline_from,
                 "Take the baseline layout from this dataset instead of the model's training "
                 "crops");
+  c->add_flag("!--no-turn", f->options.turn_wide_crops,
+              "Do not also run wide crops turned (they may hold lying cones)");
+  c->add_option("--turn-step", f->options.turn_step_deg,
+                "Wide crops also run turned by +-this, +-twice this, ... short of 180 degrees "
+                "(90)")
+      ->check(CLI::Range(5.0, 90.0));
   c->callback([f] { run_eval_keypoints(*f); });
 }
 

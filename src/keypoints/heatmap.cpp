@@ -92,4 +92,91 @@ cv::Mat cut_crop(const cv::Mat& image, const CropWindow& win, int w, int h) {
   return out;
 }
 
+namespace {
+
+// Input pixel -> image pixel of a turned window as an affine map q = a * u + b.
+cv::Matx23d turned_map(const TurnedWindow& w) {
+  const double t = w.angle_deg * M_PI / 180.0, c = std::cos(t), s = std::sin(t);
+  const double dx = w.size.x() / w.input_width, dy = w.size.y() / w.input_height;
+  const double a00 = c * dx, a01 = -s * dy, a10 = s * dx, a11 = c * dy;
+  const double ux = (w.input_width - 1) / 2.0, uy = (w.input_height - 1) / 2.0;
+  return {a00, a01, w.centre.x() - a00 * ux - a01 * uy,
+          a10, a11, w.centre.y() - a10 * ux - a11 * uy};
+}
+
+}  // namespace
+
+core::Vec2 TurnedWindow::to_image(const core::Vec2& p) const {
+  const cv::Matx23d m = turned_map(*this);
+  return {m(0, 0) * p.x() + m(0, 1) * p.y() + m(0, 2), m(1, 0) * p.x() + m(1, 1) * p.y() + m(1, 2)};
+}
+
+core::Vec2 TurnedWindow::to_input(const core::Vec2& q) const {
+  const cv::Matx23d m = turned_map(*this);
+  const double det = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0);
+  const double x = q.x() - m(0, 2), y = q.y() - m(1, 2);
+  return {(m(1, 1) * x - m(0, 1) * y) / det, (-m(1, 0) * x + m(0, 0) * y) / det};
+}
+
+TurnedWindow turn_window(const CropWindow& window, double angle_deg, int w, int h) {
+  TurnedWindow t;
+  t.centre = window.to_image({(w - 1) / 2.0, (h - 1) / 2.0});
+  t.angle_deg = angle_deg;
+  const double rad = angle_deg * M_PI / 180.0;
+  const double c = std::abs(std::cos(rad)), s = std::abs(std::sin(rad));
+  const double ww = w / window.scale.x(), wh = h / window.scale.y();
+  t.size = {c * ww + s * wh, c * wh + s * ww};
+  t.input_width = w;
+  t.input_height = h;
+  return t;
+}
+
+cv::Mat cut_turned_crop(const cv::Mat& image, const TurnedWindow& win) {
+  const int w = win.input_width, h = win.input_height;
+  const cv::Scalar grey(127, 127, 127);
+  // The neighbourhood of the turned window's corners only (see cut_crop).
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const core::Vec2& u : {core::Vec2(-0.5, -0.5), core::Vec2(w - 0.5, -0.5),
+                              core::Vec2(-0.5, h - 0.5), core::Vec2(w - 0.5, h - 0.5)}) {
+    const core::Vec2 q = win.to_image(u);
+    x0 = std::min(x0, q.x());
+    y0 = std::min(y0, q.y());
+    x1 = std::max(x1, q.x());
+    y1 = std::max(y1, q.y());
+  }
+  const int rx0 = std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, image.cols);
+  const int ry0 = std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, image.rows);
+  const int rx1 = std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, image.cols);
+  const int ry1 = std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, image.rows);
+  if (rx1 - rx0 < 2 || ry1 - ry0 < 2) return cv::Mat(h, w, image.type(), grey);
+  const cv::Rect roi(rx0, ry0, rx1 - rx0, ry1 - ry0);
+  cv::Mat from = image(roi);
+  cv::Matx23d m = turned_map(win);
+  m(0, 2) -= rx0;
+  m(1, 2) -= ry0;
+  // Image pixels per input pixel along the input's axes (a turn keeps lengths).
+  const double per_x = win.size.x() / w, per_y = win.size.y() / h;
+  const double shrink = std::min(1.0, 1.0 / std::max(per_x, per_y));
+  if (shrink < 0.8) {
+    const int sw = std::max(1, static_cast<int>(std::lround(roi.width * shrink)));
+    const int sh = std::max(1, static_cast<int>(std::lround(roi.height * shrink)));
+    cv::Mat small;
+    cv::resize(from, small, cv::Size(sw, sh), 0, 0, cv::INTER_AREA);
+    // Pixel centre j of the shrunk image is roi position (j + 0.5) / f - 0.5.
+    const double fx = static_cast<double>(sw) / roi.width,
+                 fy = static_cast<double>(sh) / roi.height;
+    for (int c = 0; c < 3; ++c) {
+      m(0, c) *= fx;
+      m(1, c) *= fy;
+    }
+    m(0, 2) += 0.5 * fx - 0.5;
+    m(1, 2) += 0.5 * fy - 0.5;
+    from = small;
+  }
+  cv::Mat out;
+  cv::warpAffine(from, out, cv::Mat(m), cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT, grey);
+  return out;
+}
+
 }  // namespace conesight::keypoints

@@ -91,43 +91,75 @@ double mean_spread(const ConeKeypoints& k) {
   return sum / core::kNumKeypoints;
 }
 
-// As run(), but the crops flagged `wide` also run turned by +-90 degrees and keep the
-// sharpest version (KeypointOptions::turn_wide_crops); points in network-input pixels of the
-// crop as given.
-std::vector<ConeKeypoints> run_turning(internal::KeypointNet& net,
-                                       const std::vector<cv::Mat>& crops,
-                                       const std::vector<bool>& wide) {
+// One crop to find keypoints in: `crop` is the window of `source` at the network's input size
+// (or any size, resized by crops_to_tensor); a wide one may hold a lying cone and also runs
+// turned (KeypointOptions::turn_wide_crops).
+struct CropJob {
+  const cv::Mat* source = nullptr;
+  CropWindow window;
+  cv::Mat crop;
+  bool wide = false;
+};
+
+// The turns a wide crop also runs at: +-step, +-2 step, ... short of 180 degrees.
+std::vector<double> turn_angles(double step_deg) {
+  std::vector<double> out;
+  for (double a = step_deg; a < 180 - 1e-9; a += step_deg) {
+    out.push_back(a);
+    out.push_back(-a);
+  }
+  return out;
+}
+
+// Keypoints of each job in pixels of its source: the plain crop, and for wide ones every turn,
+// in one batch; the version with the sharpest heatmaps (lowest mean spread) wins.
+std::vector<ConeKeypoints> run_jobs(internal::KeypointNet& net, const KeypointOptions& options,
+                                    const std::vector<CropJob>& jobs) {
   const auto& c = net->config;
-  if (c.input_width != c.input_height) return run(net, crops);
-  std::vector<cv::Mat> batch = crops;
-  std::vector<int> turned(crops.size(), -1);  // batch index of the clockwise copy
-  for (std::size_t i = 0; i < crops.size(); ++i) {
-    if (!wide[i]) continue;
-    turned[i] = static_cast<int>(batch.size());
-    cv::Mat cw, ccw;
-    cv::rotate(crops[i], cw, cv::ROTATE_90_CLOCKWISE);
-    cv::rotate(crops[i], ccw, cv::ROTATE_90_COUNTERCLOCKWISE);
-    batch.push_back(cw);
-    batch.push_back(ccw);
+  const std::vector<double> angles =
+      options.turn_wide_crops ? turn_angles(options.turn_step_deg) : std::vector<double>{};
+  std::vector<cv::Mat> batch;
+  std::vector<TurnedWindow> turned;  // batch index jobs.size() + i
+  std::vector<int> first_turn(jobs.size(), -1);
+  for (const CropJob& j : jobs) batch.push_back(j.crop);
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    if (!jobs[i].wide || angles.empty()) continue;
+    first_turn[i] = static_cast<int>(turned.size());
+    for (double a : angles) {
+      turned.push_back(turn_window(jobs[i].window, a, c.input_width, c.input_height));
+      batch.push_back(cut_turned_crop(*jobs[i].source, turned.back()));
+    }
   }
   const std::vector<ConeKeypoints> found = run(net, batch);
-  // Input pixel (u', v') of a turned copy is (v', n - 1 - u') (clockwise) or
-  // (n - 1 - v', u') (counter-clockwise) of the crop as given: the input is n x n whatever
-  // the crop's aspect, so the turn commutes with the resize.
-  const double n1 = c.input_width - 1.0;
-  std::vector<ConeKeypoints> out(found.begin(), found.begin() + crops.size());
-  for (std::size_t i = 0; i < crops.size(); ++i) {
-    if (turned[i] < 0) continue;
-    const ConeKeypoints& cw = found[turned[i]];
-    const ConeKeypoints& ccw = found[turned[i] + 1];
-    const double s0 = mean_spread(out[i]), s1 = mean_spread(cw), s2 = mean_spread(ccw);
-    if (s0 <= s1 && s0 <= s2) continue;
-    const bool clockwise = s1 <= s2;
-    ConeKeypoints k = clockwise ? cw : ccw;
-    for (core::Vec2& p : k.points) {
-      p = clockwise ? core::Vec2(p.y(), n1 - p.x()) : core::Vec2(n1 - p.y(), p.x());
+  std::vector<ConeKeypoints> out(jobs.size());
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    const CropWindow& w = jobs[i].window;
+    ConeKeypoints best = found[i];
+    // Sharpness in the network's own pixels: in image pixels the larger windows of the
+    // oblique turns would lose by their size alone (lying AUEB crops: 0.055 -> 0.31 of the
+    // crop height, docs/keypoints.md).
+    double best_spread = mean_spread(best);
+    const double s = std::sqrt(w.scale.x() * w.scale.y());
+    for (int k = 0; k < core::kNumKeypoints; ++k) {
+      best.points[k] = w.to_image(best.points[k]);
+      best.spread_px[k] /= s;
     }
-    out[i] = k;
+    for (std::size_t a = 0; first_turn[i] >= 0 && a < angles.size(); ++a) {
+      const int t = first_turn[i] + static_cast<int>(a);
+      ConeKeypoints k = found[jobs.size() + t];
+      const double spread = mean_spread(k);
+      if (spread >= best_spread) continue;
+      best_spread = spread;
+      const TurnedWindow& tw = turned[t];
+      const double ts = std::sqrt(static_cast<double>(tw.input_width) * tw.input_height /
+                                  (tw.size.x() * tw.size.y()));
+      for (int j = 0; j < core::kNumKeypoints; ++j) {
+        k.points[j] = tw.to_image(k.points[j]);
+        k.spread_px[j] /= ts;
+      }
+      best = k;
+    }
+    out[i] = best;
   }
   return out;
 }
@@ -135,22 +167,16 @@ std::vector<ConeKeypoints> run_turning(internal::KeypointNet& net,
 }  // namespace
 
 std::vector<ConeKeypoints> KeypointDetector::detect_crops(const std::vector<cv::Mat>& crops) const {
-  std::vector<bool> wide(crops.size(), false);
-  for (std::size_t i = 0; i < crops.size(); ++i)
-    wide[i] = impl_->options.turn_wide_crops && crops[i].cols > crops[i].rows;
-  std::vector<ConeKeypoints> out = run_turning(impl_->model.net, crops, wide);
   const auto& c = config();
-  for (std::size_t i = 0; i < out.size(); ++i) {
-    CropWindow win;
-    win.scale = {static_cast<double>(c.input_width) / crops[i].cols,
-                 static_cast<double>(c.input_height) / crops[i].rows};
-    const double s = std::sqrt(win.scale.x() * win.scale.y());
-    for (int k = 0; k < core::kNumKeypoints; ++k) {
-      out[i].points[k] = win.to_image(out[i].points[k]);
-      out[i].spread_px[k] /= s;
-    }
+  std::vector<CropJob> jobs(crops.size());
+  for (std::size_t i = 0; i < crops.size(); ++i) {
+    jobs[i].source = &crops[i];
+    jobs[i].window.scale = {static_cast<double>(c.input_width) / crops[i].cols,
+                            static_cast<double>(c.input_height) / crops[i].rows};
+    jobs[i].crop = crops[i];
+    jobs[i].wide = crops[i].cols > crops[i].rows;
   }
-  return out;
+  return run_jobs(impl_->model.net, impl_->options, jobs);
 }
 
 std::vector<core::Result<ConeKeypoints>> KeypointDetector::detect(
@@ -164,9 +190,7 @@ std::vector<core::Result<ConeKeypoints>> KeypointDetector::detect(
     return out;
   }
   const auto& c = config();
-  std::vector<cv::Mat> crops;
-  std::vector<CropWindow> windows;
-  std::vector<bool> wide;
+  std::vector<CropJob> jobs;
   std::vector<int> index(boxes.size(), -1);
   for (std::size_t i = 0; i < boxes.size(); ++i) {
     const core::Box& b = boxes[i];
@@ -177,26 +201,22 @@ std::vector<core::Result<ConeKeypoints>> KeypointDetector::detect(
         b.y_min > image.rows - 0.5) {
       continue;
     }
-    windows.push_back(crop_window(b, impl_->options.margin, c.input_width, c.input_height));
-    crops.push_back(cut_crop(image, windows.back(), c.input_width, c.input_height));
-    wide.push_back(impl_->options.turn_wide_crops && b.width() > b.height());
-    index[i] = static_cast<int>(crops.size()) - 1;
+    CropJob j;
+    j.source = &image;
+    j.window = crop_window(b, impl_->options.margin, c.input_width, c.input_height);
+    j.crop = cut_crop(image, j.window, c.input_width, c.input_height);
+    j.wide = b.width() > b.height();
+    jobs.push_back(std::move(j));
+    index[i] = static_cast<int>(jobs.size()) - 1;
   }
-  const std::vector<ConeKeypoints> found = run_turning(impl_->model.net, crops, wide);
+  const std::vector<ConeKeypoints> found = run_jobs(impl_->model.net, impl_->options, jobs);
   for (std::size_t i = 0; i < boxes.size(); ++i) {
     if (index[i] < 0) {
       out.emplace_back(core::fail("keypoints: box " + std::to_string(i) +
                                   " has no positive size or lies outside the image"));
       continue;
     }
-    ConeKeypoints k = found[index[i]];
-    const CropWindow& w = windows[index[i]];
-    const double s = std::sqrt(w.scale.x() * w.scale.y());
-    for (int j = 0; j < core::kNumKeypoints; ++j) {
-      k.points[j] = w.to_image(k.points[j]);
-      k.spread_px[j] /= s;
-    }
-    out.emplace_back(std::move(k));
+    out.emplace_back(found[index[i]]);
   }
   return out;
 }

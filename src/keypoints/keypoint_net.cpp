@@ -86,6 +86,7 @@ KeypointNetworkConfig keypoint_network_preset(const std::string& name) {
 std::string KeypointOptions::validate() const {
   if (!(margin >= 0 && margin <= 2)) return "margin: must be in [0, 2]";
   if (threads < 0) return "threads: must be >= 0";
+  if (!(turn_step_deg >= 5 && turn_step_deg <= 90)) return "turn_step_deg: must be in [5, 90]";
   return {};
 }
 

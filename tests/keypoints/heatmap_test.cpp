@@ -79,5 +79,55 @@ TEST(CropWindow, CutCropAveragesWhenItShrinks) {
   }
 }
 
+TEST(TurnedWindow, AQuarterTurnCoversTheWindowTransposedAndRoundTrips) {
+  const CropWindow w = crop_window({99.5, 39.5, 159.5, 79.5}, 0.0, 32, 32);  // 60 x 40 px
+  const TurnedWindow t = turn_window(w, 90, 32, 32);
+  EXPECT_NEAR(t.size.x(), 40, 1e-9);  // the input's width spans the window's height
+  EXPECT_NEAR(t.size.y(), 60, 1e-9);
+  // Clockwise by 90 degrees: the input's top edge lies on the window's right edge, its
+  // top-left corner on the window's top-right corner (pixel-centre coordinates).
+  const core::Vec2 top_left = t.to_image({-0.5, -0.5});
+  EXPECT_NEAR(top_left.x(), 159.5, 1e-9);
+  EXPECT_NEAR(top_left.y(), 39.5, 1e-9);
+  const core::Vec2 bottom_right = t.to_image({31.5, 31.5});
+  EXPECT_NEAR(bottom_right.x(), 99.5, 1e-9);
+  EXPECT_NEAR(bottom_right.y(), 79.5, 1e-9);
+  for (double a : {-150.0, -30.0, 45.0, 120.0}) {
+    const TurnedWindow r = turn_window(w, a, 32, 32);
+    const core::Vec2 u{3.25, 27.5};
+    EXPECT_NEAR((r.to_input(r.to_image(u)) - u).norm(), 0, 1e-9) << a;
+    EXPECT_NEAR((r.to_image({15.5, 15.5}) - core::Vec2(129.5, 59.5)).norm(), 0, 1e-9) << a;
+  }
+  // 45 degrees: a square of |cos| W + |sin| H on each side.
+  const TurnedWindow d = turn_window(w, 45, 32, 32);
+  EXPECT_NEAR(d.size.x(), 100 / std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(d.size.y(), 100 / std::sqrt(2.0), 1e-9);
+}
+
+TEST(TurnedWindow, CutTurnedCropSamplesTheMappedPixels) {
+  cv::Mat img(200, 300, CV_8UC3, cv::Scalar(0, 0, 0));
+  cv::rectangle(img, cv::Rect(140, 50, 4, 4), cv::Scalar(255, 255, 255), cv::FILLED);
+  const CropWindow w = crop_window({99.5, 39.5, 159.5, 99.5}, 0.0, 30, 30);
+  for (double a : {90.0, -60.0, 30.0, 150.0}) {
+    const TurnedWindow t = turn_window(w, a, 30, 30);
+    const cv::Mat crop = cut_turned_crop(img, t);
+    ASSERT_EQ(crop.cols, 30);
+    ASSERT_EQ(crop.rows, 30);
+    const core::Vec2 u = t.to_input({141.5, 51.5});  // the square's centre
+    const int x = static_cast<int>(std::lround(u.x())), y = static_cast<int>(std::lround(u.y()));
+    ASSERT_TRUE(x >= 0 && x < 30 && y >= 0 && y < 30) << a;
+    EXPECT_GT(crop.at<cv::Vec3b>(y, x)[0], 60) << a;
+    // Far from the square: dark, or grey outside the image.
+    const core::Vec2 far = t.to_input({110, 90});
+    EXPECT_LT(crop.at<cv::Vec3b>(static_cast<int>(std::lround(far.y())),
+                                 static_cast<int>(std::lround(far.x())))[0],
+              20)
+        << a;
+  }
+  // A window turned off the image is grey.
+  const TurnedWindow off = turn_window(crop_window({-80.5, -80.5, -0.5, -40.5}, 0, 8, 8), 60, 8, 8);
+  EXPECT_EQ(cut_turned_crop(img, off).at<cv::Vec3b>(4, 4)[1], 127);
+}
+
 }  // namespace
 }  // namespace conesight::keypoints

@@ -106,10 +106,13 @@ TEST(KeypointDetector, PointsComeBackInsideEachBoxWindowAndBadBoxesFailAlone) {
 TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
   const fs::path dir = scratch("turn");
   write_small_model(5, dir / "m.pt");
-  const KeypointDetector det = KeypointDetector::load(dir / "m.pt");
+  KeypointOptions options;
+  options.turn_step_deg = 45;  // turns at +-45, +-90, +-135 degrees
+  const KeypointDetector det = KeypointDetector::load(dir / "m.pt", options);
   KeypointOptions plain_options;
   plain_options.turn_wide_crops = false;
   const KeypointDetector plain = KeypointDetector::load(dir / "m.pt", plain_options);
+  const int n = det.config().input_width;
 
   auto spread = [](const ConeKeypoints& k) {
     double s = 0;
@@ -121,18 +124,27 @@ TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
     cv::Mat crop(40, 60, CV_8UC3);  // wider than tall: a cone may lie in it
     cv::RNG rng(seed);
     rng.fill(crop, cv::RNG::UNIFORM, 0, 255);
-    cv::Mat cw, ccw;
-    cv::rotate(crop, cw, cv::ROTATE_90_CLOCKWISE);
-    cv::rotate(crop, ccw, cv::ROTATE_90_COUNTERCLOCKWISE);
-    // The three versions on their own (turned crops are tall: not turned again), their points
-    // turned back into the crop's pixels: (x, y) of the clockwise copy is (y, 39 - x) here.
-    std::array<ConeKeypoints, 3> cand = {plain.detect_crops({crop})[0], det.detect_crops({cw})[0],
-                                         det.detect_crops({ccw})[0]};
-    for (core::Vec2& p : cand[1].points) p = core::Vec2(p.y(), 39 - p.x());
-    for (core::Vec2& p : cand[2].points) p = core::Vec2(59 - p.y(), p.x());
-    int best = 0;
-    for (int v = 1; v < 3; ++v)
-      if (spread(cand[v]) < spread(cand[best])) best = v;
+    // Every version on its own (the turned crops are square: not turned again), its points
+    // mapped back into the crop's pixels through its turned window.
+    CropWindow whole;
+    whole.scale = {static_cast<double>(n) / crop.cols, static_cast<double>(n) / crop.rows};
+    // Sharpness is compared in network-input pixels (sharp[v]).
+    std::vector<ConeKeypoints> cand = {plain.detect_crops({crop})[0]};
+    std::vector<double> sharp = {spread(cand[0]) * std::sqrt(whole.scale.x() * whole.scale.y())};
+    for (double a : {45.0, -45.0, 90.0, -90.0, 135.0, -135.0}) {
+      const TurnedWindow t = turn_window(whole, a, n, n);
+      ConeKeypoints k = det.detect_crops({cut_turned_crop(crop, t)})[0];
+      sharp.push_back(spread(k));
+      const double s = std::sqrt(n * n / (t.size.x() * t.size.y()));
+      for (int j = 0; j < core::kNumKeypoints; ++j) {
+        k.points[j] = t.to_image(k.points[j]);
+        k.spread_px[j] /= s;
+      }
+      cand.push_back(k);
+    }
+    std::size_t best = 0;
+    for (std::size_t v = 1; v < cand.size(); ++v)
+      if (sharp[v] < sharp[best]) best = v;
     turned_wins += best != 0;
 
     const ConeKeypoints got = det.detect_crops({crop})[0];
@@ -141,6 +153,12 @@ TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
       EXPECT_NEAR(got.points[k].y(), cand[best].points[k].y(), 1e-3) << "version " << best;
       EXPECT_NEAR(got.spread_px[k], cand[best].spread_px[k], 1e-6);
     }
+    // A tall crop is never turned.
+    cv::Mat tall;
+    cv::rotate(crop, tall, cv::ROTATE_90_CLOCKWISE);
+    const ConeKeypoints t0 = det.detect_crops({tall})[0], t1 = plain.detect_crops({tall})[0];
+    for (int k = 0; k < core::kNumKeypoints; ++k)
+      EXPECT_NEAR((t0.points[k] - t1.points[k]).norm(), 0, 1e-9);
   }
   EXPECT_GE(turned_wins, 1);  // the turned-back mapping was exercised
 }
@@ -163,6 +181,9 @@ TEST(KeypointDetector, WrongModelFilesAreNamed) {
   bad.margin = -1;
   write_untrained_keypoint_model({}, 1, dir / "ok.pt");
   EXPECT_THROW(KeypointDetector::load(dir / "ok.pt", bad), std::invalid_argument);
+  KeypointOptions bad_turn;
+  bad_turn.turn_step_deg = 0;
+  EXPECT_NE(bad_turn.validate().find("turn_step_deg"), std::string::npos);
 }
 
 }  // namespace

@@ -47,4 +47,29 @@ CropWindow crop_window(const core::Box& box, double margin, int input_width, int
 /// parts outside the image are grey (127).
 cv::Mat cut_crop(const cv::Mat& image, const CropWindow& window, int input_width, int input_height);
 
+/// A crop window turned about its centre, for cones that do not stand upright: network input
+/// pixel u maps to image pixel centre + R(angle) * diag(size / input size) * (u - input
+/// centre), so the input's "up" (where an upright-trained network looks for the apex) points
+/// `angle_deg` clockwise (on screen, y down) from the image's up.
+struct TurnedWindow {
+  core::Vec2 centre{0, 0};  ///< image pixel (centres at integers) under the input's centre
+  double angle_deg = 0;     ///< clockwise on screen, degrees
+  core::Vec2 size{1, 1};    ///< image pixels spanned by the input's width and height
+  int input_width = 1, input_height = 1;
+  /// Image pixel of a network-input pixel.
+  core::Vec2 to_image(const core::Vec2& input_px) const;
+  /// Network-input pixel of an image pixel.
+  core::Vec2 to_input(const core::Vec2& image_px) const;
+};
+
+/// `window` (of a crop resized to input_width x input_height) turned by angle_deg about its
+/// centre. The turned window spans |cos| W + |sin| H by |cos| H + |sin| W image pixels for a
+/// W x H window: at 90 degrees exactly the window's own pixels, the cone then upright in it.
+TurnedWindow turn_window(const CropWindow& window, double angle_deg, int input_width,
+                         int input_height);
+
+/// Cuts a turned window out of `image` (BGR) at its input size, bilinear, area-averaged first
+/// when it shrinks; parts outside the image are grey (127), as in cut_crop.
+cv::Mat cut_turned_crop(const cv::Mat& image, const TurnedWindow& window);
+
 }  // namespace conesight::keypoints

@@ -56,12 +56,16 @@ struct KeypointOptions {
   double margin = 0.2;
   int threads = 0;  ///< libtorch intra-op threads; 0 = leave libtorch's setting alone
   /// A box (or ready-cut crop) wider than tall may hold a cone lying on its side, which the
-  /// network, trained on upright cones, does not know: its crop also runs turned by +90 and
-  /// -90 degrees, and the version whose heatmaps are sharpest (lowest mean spread) wins, its
-  /// points turned back. Lying cones' points then follow the cone's axis (apex first, left
-  /// and right seen with the apex up). Needs a square network input; costs two more crops
-  /// per wide box. docs/keypoints.md has the measurement.
+  /// network, trained on upright cones, does not know: its crop also runs turned about its
+  /// centre (every turn_step_deg, turn_window()), and the version whose heatmaps are sharpest
+  /// (lowest mean spread in network-input pixels) wins, its points turned back. Lying cones'
+  /// points then follow the cone's axis (apex first, left and right seen with the apex up).
+  /// Costs 2 * (180 / step - 1) more crops per wide box (10 at 30 degrees); tall boxes never.
+  /// docs/keypoints.md has the measurement.
   bool turn_wide_crops = true;
+  /// The turns of a wide crop: +-step, +-2 step, ... short of 180 degrees, degrees in
+  /// [5, 90]. 90 tries the two lying poses square to the image only.
+  double turn_step_deg = 30;
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
