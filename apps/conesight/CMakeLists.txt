@@ -121,6 +121,11 @@ if(CONESIGHT_ENABLE_TESTS)
     --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/keypoints --json ${smoke}/never.json)
   set_tests_properties(cli.eval.keypoints.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "README.md: not a conesight keypoint model")
+  add_test(NAME cli.eval.keypoints.bad_turn_step COMMAND conesight eval keypoints
+    --model ${PROJECT_SOURCE_DIR}/README.md --data ${PROJECT_SOURCE_DIR} --json never.json
+    --turn-step 3)
+  set_tests_properties(cli.eval.keypoints.bad_turn_step PROPERTIES
+    PASS_REGULAR_EXPRESSION "--turn-step: Value 3 not in range")
 endif()
 
 # The pipeline commands (issue 6): `run` on the smoke recording (stereo only when no keypoint
