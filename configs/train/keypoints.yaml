@@ -4,7 +4,7 @@ network:
   preset: compact        # 64x64 input, ~30 MFLOP per crop
 learning_rate: 0.002     # Adam, peak; warm-up then cosine
 warmup_steps: 100
-epochs: 40
+epochs: 120            # 40 gave synthetic validation 0.0133, 120: 0.0119 (about 21 min here)
 batch_size: 32
 seed: 1
 threads: 1             # 1: fast and immune to a busy second core (OpenMP spin-waits)
