@@ -16,7 +16,7 @@ struct EvalDetectorFlags {
   std::string model, json, plots, draw;
   int draw_count = 20;
   std::vector<std::string> data;
-  double min_height = 0, match_iou = 0.5;
+  double min_height = 0, match_iou = 0.5, ignore_overlapped = 0;
   std::optional<double> threshold, nms;
 };
 
@@ -33,6 +33,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   eval::DetectionMetricsOptions mo;
   mo.min_height_px = f.min_height;
   mo.iou_threshold = f.match_iou;
+  mo.ignore_overlapped_iou = f.ignore_overlapped;
   mo.score_threshold = operating;
   int drawn = 0;
   if (!f.draw.empty()) std::filesystem::create_directories(f.draw);
@@ -53,6 +54,11 @@ void run_eval_detector(const EvalDetectorFlags& f) {
             << "  mAP@" << std::defaultfloat << f.match_iou << std::fixed << " " << m.map50
             << "   at score " << operating << ": precision " << m.precision << ", recall "
             << m.recall << "\n";
+  if (f.ignore_overlapped > 0) {
+    std::cerr << "  " << m.ignored_overlapped
+              << " boxes overlapped by a nearer cone at IoU >= " << std::defaultfloat
+              << f.ignore_overlapped << std::fixed << " ignored\n";
+  }
   for (int c = 0; c < core::kNumConeClasses; ++c) {
     if (m.truth_count[c] == 0) continue;
     std::cerr << "  " << std::setw(14) << std::left
@@ -71,6 +77,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["backend"] = det.backend();
   j["min_height_px"] = f.min_height;
   j["match_iou"] = f.match_iou;
+  j["ignore_overlapped_iou"] = f.ignore_overlapped;
+  j["ignored_overlapped"] = m.ignored_overlapped;
   j["score_threshold"] = operating;
   j["nms_iou_threshold"] = dopt.nms_iou_threshold;
   j["images"] = r.images;
@@ -118,6 +126,11 @@ void add_eval_detector_command(CLI::App& ev) {
                 "JSON is the mAP at this IoU): a lower one shows how much of the loss is box "
                 "placement")
       ->check(CLI::Range(0.05, 0.95));
+  c->add_option("--ignore-overlapped", f->ignore_overlapped,
+                "Ignore truth boxes that a nearer cone's box overlaps by at least this IoU, as "
+                "boxes below --min-height are (0 = count all). The NMS (--nms, 0.3) drops such "
+                "cones by design; at its value the metric scores what the detector should find")
+      ->check(CLI::Range(0.0, 1.0));
   c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
   c->add_option("--json", f->json, "Write the metrics here")->required();

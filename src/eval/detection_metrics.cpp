@@ -18,7 +18,18 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
   // whose box ends up a pixel on the other side of the limit than its truth.
   std::vector<TruthBox> truth, ignored;
   for (const auto& t : truth_in) {
-    (t.box.height() >= options_.min_height_px ? truth : ignored).push_back(t);
+    bool hidden = false;  // overlapped by a nearer cone (DetectionMetricsOptions)
+    if (options_.ignore_overlapped_iou > 0) {
+      for (const auto& u : truth_in) {
+        if (&u != &t && u.box.y_max > t.box.y_max &&
+            core::iou(u.box, t.box) >= options_.ignore_overlapped_iou) {
+          hidden = true;
+          break;
+        }
+      }
+    }
+    if (hidden && t.box.height() >= options_.min_height_px) ++ignored_overlapped_;
+    (!hidden && t.box.height() >= options_.min_height_px ? truth : ignored).push_back(t);
   }
   std::vector<detect::Detection> dets = detections;
   std::stable_sort(dets.begin(), dets.end(),
@@ -79,6 +90,7 @@ double average_precision(const std::vector<bool>& tp, int truth_count) {
 DetectionMetrics DetectionEvaluator::compute() const {
   DetectionMetrics m;
   m.truth_count = truth_count_;
+  m.ignored_overlapped = ignored_overlapped_;
   std::vector<Scored> sorted = scored_;
   std::stable_sort(sorted.begin(), sorted.end(),
                    [](const Scored& a, const Scored& b) { return a.score > b.score; });

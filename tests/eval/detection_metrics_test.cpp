@@ -91,5 +91,40 @@ TEST(DetectionMetrics, BoxesNearTheMinimumHeightAreNeitherMissedNorFalse) {
   EXPECT_DOUBLE_EQ(m.recall, 1.0);
 }
 
+TEST(DetectionMetrics, AConeHiddenBehindANearerConeCanBeIgnored) {
+  // Two large orange cones one behind the other: the near one's box (bottom edge lower) hides
+  // 60 % of the far one's; the detector, with NMS, reports the near one only.
+  const std::vector<TruthBox> truth = {{ConeClass::kLargeOrange, {100, 40, 130, 100}},
+                                       {ConeClass::kLargeOrange, {112, 36, 136, 92}},
+                                       {ConeClass::kBlue, {300, 40, 320, 70}}};
+  const std::vector<detect::Detection> dets = {
+      {ConeClass::kLargeOrange, {101, 41, 130, 100}, 0.9},
+      {ConeClass::kLargeOrange, {113, 37, 136, 92}, 0.2},  // the hidden one, if reported: not false
+      {ConeClass::kBlue, {300, 40, 320, 70}, 0.8}};
+  DetectionMetricsOptions counted;
+  DetectionEvaluator all(counted);
+  all.add_image({dets[0], dets[2]}, truth);
+  EXPECT_DOUBLE_EQ(all.compute().ap[static_cast<int>(ConeClass::kLargeOrange)], 0.5);
+  EXPECT_EQ(all.compute().ignored_overlapped, 0);
+
+  DetectionMetricsOptions o;
+  o.ignore_overlapped_iou = 0.3;
+  ASSERT_GT(core::iou(truth[0].box, truth[1].box), 0.3);
+  for (const auto& seen : {std::vector<detect::Detection>{dets[0], dets[2]}, dets}) {
+    DetectionEvaluator ev(o);
+    ev.add_image(seen, truth);
+    const DetectionMetrics m = ev.compute();
+    EXPECT_EQ(m.ignored_overlapped, 1);
+    EXPECT_EQ(m.truth_count[static_cast<int>(ConeClass::kLargeOrange)], 1);
+    EXPECT_DOUBLE_EQ(m.map50, 1.0);
+    EXPECT_DOUBLE_EQ(m.precision, 1.0);
+  }
+  // Less overlap than asked for: both count.
+  o.ignore_overlapped_iou = 0.9;
+  DetectionEvaluator strict(o);
+  strict.add_image({dets[0], dets[2]}, truth);
+  EXPECT_EQ(strict.compute().ignored_overlapped, 0);
+}
+
 }  // namespace
 }  // namespace conesight::eval

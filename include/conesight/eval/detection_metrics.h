@@ -31,6 +31,13 @@ struct DetectionMetricsOptions {
   /// Truth boxes lower than this are not counted; detections matching them, or lower than
   /// this themselves, are ignored rather than false positives.
   double min_height_px = 0;
+  /// When > 0: a truth box that overlaps another truth box by at least this IoU, that other
+  /// box's bottom edge lower in the image (a cone nearer on the ground, in front of it), is
+  /// ignored like a box below min_height_px. The detector's non-maximum suppression at this
+  /// IoU drops such a cone by design (the paper suppresses overlapping cones for the depth
+  /// stages); set it to the NMS threshold to score what the detector is meant to find.
+  /// 0 = count every box.
+  double ignore_overlapped_iou = 0;
   std::vector<double> height_bin_edges{0, 10, 20, 30, 50, 80, 120, 1e9};  ///< px
 };
 
@@ -44,6 +51,7 @@ struct DetectionMetrics {
   double map50 = 0;                                ///< mean AP over classes with truth
   std::array<double, core::kNumConeClasses> ap{};  ///< per class
   std::array<int, core::kNumConeClasses> truth_count{};
+  int ignored_overlapped = 0;  ///< truth boxes left out by ignore_overlapped_iou
   double precision = 0, recall = 0;             ///< at score_threshold
   std::vector<HeightBin> median_iou_by_height;  ///< matched boxes at score_threshold
   std::vector<double> pr_recall, pr_precision;  ///< all-class PR curve (by score)
@@ -69,6 +77,7 @@ class DetectionEvaluator {
   DetectionMetricsOptions options_;
   std::vector<Scored> scored_;
   std::array<int, core::kNumConeClasses> truth_count_{};
+  int ignored_overlapped_ = 0;
   std::vector<std::pair<double, double>> matched_height_iou_;  // at the operating threshold
   int detections_at_threshold_ = 0, true_positives_at_threshold_ = 0;
 };
