@@ -144,6 +144,9 @@ void add_eval_keypoints_command(CLI::App& ev) {
                 "Wide crops also run turned by +-this, +-twice this, ... short of 180 degrees "
                 "(90)")
       ->check(CLI::Range(5.0, 90.0));
+  c->add_option("--turn-min-gain", f->options.turn_min_gain,
+                "A turned version wins only when its heatmaps are this much sharper (0.15)")
+      ->check(CLI::Range(0.0, 0.99));
   c->callback([f] { run_eval_keypoints(*f); });
 }
 

@@ -26,6 +26,7 @@ mono:
   keypoint_threads: 1
   keypoint_turn_wide_crops: true
   keypoint_turn_step_deg: 30
+  keypoint_turn_min_gain: 0.15
   max_range_m: 8
   outside_stereo_max_range_m: 22
   stereo_view_margin_px: 10

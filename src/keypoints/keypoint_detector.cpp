@@ -138,7 +138,9 @@ std::vector<ConeKeypoints> run_jobs(internal::KeypointNet& net, const KeypointOp
     // Sharpness in the network's own pixels: in image pixels the larger windows of the
     // oblique turns would lose by their size alone (lying AUEB crops: 0.055 -> 0.31 of the
     // crop height, docs/keypoints.md).
-    double best_spread = mean_spread(best);
+    // A turn must sharpen clearly: upright cones in wide boxes (a turned base plate widens a
+    // near cone's box) sharpen by a few percent at +-30 degrees, lying ones by 25-40 %.
+    double best_spread = mean_spread(best) * (1 - options.turn_min_gain);
     const double s = std::sqrt(w.scale.x() * w.scale.y());
     for (int k = 0; k < core::kNumKeypoints; ++k) {
       best.points[k] = w.to_image(best.points[k]);

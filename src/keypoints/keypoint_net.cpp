@@ -87,6 +87,7 @@ std::string KeypointOptions::validate() const {
   if (!(margin >= 0 && margin <= 2)) return "margin: must be in [0, 2]";
   if (threads < 0) return "threads: must be >= 0";
   if (!(turn_step_deg >= 5 && turn_step_deg <= 90)) return "turn_step_deg: must be in [5, 90]";
+  if (!(turn_min_gain >= 0 && turn_min_gain < 1)) return "turn_min_gain: must be in [0, 1)";
   return {};
 }
 

@@ -45,6 +45,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.keypoint_threads", o.mono.keypoints.threads);
   f("mono.keypoint_turn_wide_crops", o.mono.keypoints.turn_wide_crops);
   f("mono.keypoint_turn_step_deg", o.mono.keypoints.turn_step_deg);
+  f("mono.keypoint_turn_min_gain", o.mono.keypoints.turn_min_gain);
   f("mono.max_range_m", o.mono.max_range_m);
   f("mono.outside_stereo_max_range_m", o.mono.outside_stereo_max_range_m);
   f("mono.stereo_view_margin_px", o.mono.stereo_view_margin_px);

@@ -108,7 +108,10 @@ TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
   write_small_model(5, dir / "m.pt");
   KeypointOptions options;
   options.turn_step_deg = 45;  // turns at +-45, +-90, +-135 degrees
+  options.turn_min_gain = 0;   // the sharpest version, however little sharper
   const KeypointDetector det = KeypointDetector::load(dir / "m.pt", options);
+  options.turn_min_gain = 0.15;  // a turn must be 15 % sharper than the plain crop
+  const KeypointDetector margin = KeypointDetector::load(dir / "m.pt", options);
   KeypointOptions plain_options;
   plain_options.turn_wide_crops = false;
   const KeypointDetector plain = KeypointDetector::load(dir / "m.pt", plain_options);
@@ -142,16 +145,18 @@ TEST(KeypointDetector, AWideCropAlsoRunsTurnedAndTheSharpestVersionWins) {
       }
       cand.push_back(k);
     }
-    std::size_t best = 0;
-    for (std::size_t v = 1; v < cand.size(); ++v)
+    std::size_t best = 1;
+    for (std::size_t v = 2; v < cand.size(); ++v)
       if (sharp[v] < sharp[best]) best = v;
-    turned_wins += best != 0;
-
-    const ConeKeypoints got = det.detect_crops({crop})[0];
-    for (int k = 0; k < core::kNumKeypoints; ++k) {
-      EXPECT_NEAR(got.points[k].x(), cand[best].points[k].x(), 1e-3) << "version " << best;
-      EXPECT_NEAR(got.points[k].y(), cand[best].points[k].y(), 1e-3) << "version " << best;
-      EXPECT_NEAR(got.spread_px[k], cand[best].spread_px[k], 1e-6);
+    for (const double gain : {0.0, 0.15}) {
+      const std::size_t want = sharp[best] < (1 - gain) * sharp[0] ? best : 0;
+      if (gain == 0) turned_wins += want != 0;
+      const ConeKeypoints got = (gain == 0 ? det : margin).detect_crops({crop})[0];
+      for (int k = 0; k < core::kNumKeypoints; ++k) {
+        EXPECT_NEAR(got.points[k].x(), cand[want].points[k].x(), 1e-3) << want << " " << gain;
+        EXPECT_NEAR(got.points[k].y(), cand[want].points[k].y(), 1e-3) << want << " " << gain;
+        EXPECT_NEAR(got.spread_px[k], cand[want].spread_px[k], 1e-6);
+      }
     }
     // A tall crop is never turned.
     cv::Mat tall;
@@ -184,6 +189,9 @@ TEST(KeypointDetector, WrongModelFilesAreNamed) {
   KeypointOptions bad_turn;
   bad_turn.turn_step_deg = 0;
   EXPECT_NE(bad_turn.validate().find("turn_step_deg"), std::string::npos);
+  bad_turn = {};
+  bad_turn.turn_min_gain = 1;
+  EXPECT_NE(bad_turn.validate().find("turn_min_gain"), std::string::npos);
 }
 
 }  // namespace

@@ -58,7 +58,8 @@ struct KeypointOptions {
   /// A box (or ready-cut crop) wider than tall may hold a cone lying on its side, which the
   /// network, trained on upright cones, does not know: its crop also runs turned about its
   /// centre (every turn_step_deg, turn_window()), and the version whose heatmaps are sharpest
-  /// (lowest mean spread in network-input pixels) wins, its points turned back. Lying cones'
+  /// (lowest mean spread in network-input pixels, by turn_min_gain for a turn) wins, its
+  /// points turned back. Lying cones'
   /// points then follow the cone's axis (apex first, left and right seen with the apex up).
   /// Costs 2 * (180 / step - 1) more crops per wide box (10 at 30 degrees); tall boxes never.
   /// docs/keypoints.md has the measurement.
@@ -66,6 +67,11 @@ struct KeypointOptions {
   /// The turns of a wide crop: +-step, +-2 step, ... short of 180 degrees, degrees in
   /// [5, 90]. 90 tries the two lying poses square to the image only.
   double turn_step_deg = 30;
+  /// A turned version wins only when its mean spread is below (1 - turn_min_gain) times the
+  /// unturned one's, in [0, 1). Measured on real crops: upright cones in wide crops sharpen
+  /// by 2-7 % at their best turn, lying cones by 26-38 %; without the margin the spurious
+  /// wins cost the pipeline's demo lap 2 % recall.
+  double turn_min_gain = 0.15;
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
