@@ -142,7 +142,7 @@ void add_eval_keypoints_command(CLI::App& ev) {
               "Do not also run wide crops turned (they may hold lying cones)");
   c->add_option("--turn-step", f->options.turn_step_deg,
                 "Wide crops also run turned by +-this, +-twice this, ... short of 180 degrees "
-                "(90)")
+                "(30)")
       ->check(CLI::Range(5.0, 90.0));
   c->add_option("--turn-min-gain", f->options.turn_min_gain,
                 "A turned version wins only when its heatmaps are this much sharper (0.15)")
