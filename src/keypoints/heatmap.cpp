@@ -49,38 +49,52 @@ CropWindow crop_window(const core::Box& box, double margin, int w, int h) {
   return win;
 }
 
-cv::Mat cut_crop(const cv::Mat& image, const CropWindow& win, int w, int h) {
-  // Work on the window's neighbourhood only: warpAffine over a view of the whole 1600x640
-  // image costs ~0.1 ms a crop, on the neighbourhood a few microseconds.
-  const double x0 = win.origin.x(), y0 = win.origin.y();
-  const double x1 = x0 + w / win.scale.x(), y1 = y0 + h / win.scale.y();
+namespace {
+
+const cv::Scalar kGrey(127, 127, 127);  // outside the image
+
+// Work on a window's neighbourhood only: warpAffine over a view of the whole 1600x640 image
+// costs ~0.1 ms a crop, on the neighbourhood a few microseconds. The pixels around
+// [x0, x1] x [y0, y1] inside the image, or an empty rectangle when (almost) none are.
+cv::Rect neighbourhood(const cv::Mat& image, double x0, double y0, double x1, double y1) {
   const int rx0 = std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, image.cols);
   const int ry0 = std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, image.rows);
   const int rx1 = std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, image.cols);
   const int ry1 = std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, image.rows);
-  const cv::Scalar grey(127, 127, 127);
-  if (rx1 - rx0 < 2 || ry1 - ry0 < 2) return cv::Mat(h, w, image.type(), grey);
-  const cv::Rect roi(rx0, ry0, rx1 - rx0, ry1 - ry0);
+  if (rx1 - rx0 < 2 || ry1 - ry0 < 2) return {};
+  return {rx0, ry0, rx1 - rx0, ry1 - ry0};
+}
+
+// Shrinking by bilinear sampling aliases (a 200 px cone onto a 64 px input skips pixels):
+// the neighbourhood area-averaged by about (sx, sy) <= 1 first. Returns the factors really
+// applied (whole pixels), 1 when neither is below 0.8 (nothing done).
+cv::Vec2d area_shrink(cv::Mat& from, double sx, double sy) {
+  if (!(sx < 0.8 || sy < 0.8)) return {1.0, 1.0};
+  const int sw = std::max(1, static_cast<int>(std::lround(from.cols * std::min(1.0, sx))));
+  const int sh = std::max(1, static_cast<int>(std::lround(from.rows * std::min(1.0, sy))));
+  cv::Mat small;
+  cv::resize(from, small, cv::Size(sw, sh), 0, 0, cv::INTER_AREA);
+  const cv::Vec2d f(static_cast<double>(sw) / from.cols, static_cast<double>(sh) / from.rows);
+  from = small;
+  return f;
+}
+
+}  // namespace
+
+cv::Mat cut_crop(const cv::Mat& image, const CropWindow& win, int w, int h) {
+  const double x0 = win.origin.x(), y0 = win.origin.y();
+  const cv::Rect roi = neighbourhood(image, x0, y0, x0 + w / win.scale.x(), y0 + h / win.scale.y());
+  if (roi.empty()) return cv::Mat(h, w, image.type(), kGrey);
+  const int rx0 = roi.x, ry0 = roi.y;
   cv::Mat from = image(roi);
   // `origin` counts from pixel edges (pixel i spans [i, i + 1)): shifting and scaling it
   // moves the window into the neighbourhood's (and a resized neighbourhood's) pixels.
   CropWindow src;
   src.origin = {x0 - rx0, y0 - ry0};
   src.scale = win.scale;
-  // Shrinking by bilinear sampling aliases (a 200 px cone onto a 64 px input skips pixels):
-  // area-average to about the output size first, then warp.
-  if (win.scale.x() < 0.8 || win.scale.y() < 0.8) {
-    const int sw =
-        std::max(1, static_cast<int>(std::lround(roi.width * std::min(1.0, win.scale.x()))));
-    const int sh =
-        std::max(1, static_cast<int>(std::lround(roi.height * std::min(1.0, win.scale.y()))));
-    cv::Mat small;
-    cv::resize(from, small, cv::Size(sw, sh), 0, 0, cv::INTER_AREA);
-    const double fx = static_cast<double>(sw) / roi.width;
-    const double fy = static_cast<double>(sh) / roi.height;
-    src.origin = {src.origin.x() * fx, src.origin.y() * fy};
-    src.scale = {win.scale.x() / fx, win.scale.y() / fy};
-    from = small;
+  if (const cv::Vec2d f = area_shrink(from, win.scale.x(), win.scale.y()); f != cv::Vec2d(1, 1)) {
+    src.origin = {src.origin.x() * f[0], src.origin.y() * f[1]};
+    src.scale = {win.scale.x() / f[0], win.scale.y() / f[1]};
   }
   // input (u, v) <- source (origin + (u + 0.5) / s - 0.5): an affine map for warpAffine.
   const double ax = 1.0 / src.scale.x(), ay = 1.0 / src.scale.y();
@@ -88,7 +102,7 @@ cv::Mat cut_crop(const cv::Mat& image, const CropWindow& win, int w, int h) {
                  src.origin.y() + 0.5 * ay - 0.5);
   cv::Mat out;
   cv::warpAffine(from, out, map, cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT, grey);
+                 cv::BORDER_CONSTANT, kGrey);
   return out;
 }
 
@@ -133,8 +147,6 @@ TurnedWindow turn_window(const CropWindow& window, double angle_deg, int w, int 
 
 cv::Mat cut_turned_crop(const cv::Mat& image, const TurnedWindow& win) {
   const int w = win.input_width, h = win.input_height;
-  const cv::Scalar grey(127, 127, 127);
-  // The neighbourhood of the turned window's corners only (see cut_crop).
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   for (const core::Vec2& u : {core::Vec2(-0.5, -0.5), core::Vec2(w - 0.5, -0.5),
                               core::Vec2(-0.5, h - 0.5), core::Vec2(w - 0.5, h - 0.5)}) {
@@ -144,38 +156,27 @@ cv::Mat cut_turned_crop(const cv::Mat& image, const TurnedWindow& win) {
     x1 = std::max(x1, q.x());
     y1 = std::max(y1, q.y());
   }
-  const int rx0 = std::clamp(static_cast<int>(std::floor(x0)) - 2, 0, image.cols);
-  const int ry0 = std::clamp(static_cast<int>(std::floor(y0)) - 2, 0, image.rows);
-  const int rx1 = std::clamp(static_cast<int>(std::ceil(x1)) + 3, 0, image.cols);
-  const int ry1 = std::clamp(static_cast<int>(std::ceil(y1)) + 3, 0, image.rows);
-  if (rx1 - rx0 < 2 || ry1 - ry0 < 2) return cv::Mat(h, w, image.type(), grey);
-  const cv::Rect roi(rx0, ry0, rx1 - rx0, ry1 - ry0);
+  const cv::Rect roi = neighbourhood(image, x0, y0, x1, y1);
+  if (roi.empty()) return cv::Mat(h, w, image.type(), kGrey);
   cv::Mat from = image(roi);
   cv::Matx23d m = turned_map(win);
-  m(0, 2) -= rx0;
-  m(1, 2) -= ry0;
+  m(0, 2) -= roi.x;
+  m(1, 2) -= roi.y;
   // Image pixels per input pixel along the input's axes (a turn keeps lengths).
   const double per_x = win.size.x() / w, per_y = win.size.y() / h;
   const double shrink = std::min(1.0, 1.0 / std::max(per_x, per_y));
-  if (shrink < 0.8) {
-    const int sw = std::max(1, static_cast<int>(std::lround(roi.width * shrink)));
-    const int sh = std::max(1, static_cast<int>(std::lround(roi.height * shrink)));
-    cv::Mat small;
-    cv::resize(from, small, cv::Size(sw, sh), 0, 0, cv::INTER_AREA);
+  if (const cv::Vec2d f = area_shrink(from, shrink, shrink); f != cv::Vec2d(1, 1)) {
     // Pixel centre j of the shrunk image is roi position (j + 0.5) / f - 0.5.
-    const double fx = static_cast<double>(sw) / roi.width,
-                 fy = static_cast<double>(sh) / roi.height;
     for (int c = 0; c < 3; ++c) {
-      m(0, c) *= fx;
-      m(1, c) *= fy;
+      m(0, c) *= f[0];
+      m(1, c) *= f[1];
     }
-    m(0, 2) += 0.5 * fx - 0.5;
-    m(1, 2) += 0.5 * fy - 0.5;
-    from = small;
+    m(0, 2) += 0.5 * f[0] - 0.5;
+    m(1, 2) += 0.5 * f[1] - 0.5;
   }
   cv::Mat out;
   cv::warpAffine(from, out, cv::Mat(m), cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT, grey);
+                 cv::BORDER_CONSTANT, kGrey);
   return out;
 }
 
