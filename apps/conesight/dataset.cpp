@@ -80,6 +80,7 @@ void run_export(const ExportFlags& f) {
 struct PrepareFlags {
   std::string data, out, reference, prefix;
   std::optional<double> scale, target_height;
+  double stretch_x = 1;
   std::string tile = "800x320";
   bool force = false;
 };
@@ -99,6 +100,7 @@ void run_prepare(const PrepareFlags& f) {
     throw UserError("dataset prepare: give one of --scale, --target-height, --reference");
   if (f.scale) o.scale = *f.scale;
   if (f.target_height) o.target_median_height_px = *f.target_height;
+  o.stretch_x = f.stretch_x;
   if (!f.reference.empty()) {
     o.target_median_height_px = io::median_box_height(io::open_yolo_dataset(f.reference));
     std::cerr << "dataset prepare: target median box height " << o.target_median_height_px
@@ -162,6 +164,9 @@ void add_dataset_command(CLI::App& app) {
                    "rig): its median box height is the target");
   prep->add_option("--target-height", pf->target_height, "Target median box height, px");
   prep->add_option("--scale", pf->scale, "Explicit scale factor");
+  prep->add_option("--stretch-x", pf->stretch_x,
+                   "Further horizontal factor, to undo an export that squeezed its frames "
+                   "(bgracing: 16:9 frames stored as 640x640, --stretch-x 1.78); default 1");
   prep->add_option("--tile", pf->tile, "Detector input WxH (default 800x320)");
   prep->add_option("--prefix", pf->prefix, "Prefix of the written file names");
   prep->add_flag("--force", pf->force, "Replace an earlier prepared dataset in --out");

@@ -18,6 +18,7 @@ struct EvalDetectorFlags {
   std::vector<std::string> data;
   double min_height = 0, match_iou = 0.5, ignore_overlapped = 0;
   std::optional<double> threshold, nms;
+  std::vector<double> input_scale;
 };
 
 void run_eval_detector(const EvalDetectorFlags& f) {
@@ -35,6 +36,14 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   mo.iou_threshold = f.match_iou;
   mo.ignore_overlapped_iou = f.ignore_overlapped;
   mo.score_threshold = operating;
+  eval::DetectorInputOptions input;
+  if (!f.input_scale.empty()) {
+    input.scale_x = f.input_scale[0];
+    input.scale_y = f.input_scale.size() > 1 ? f.input_scale[1] : f.input_scale[0];
+  }
+  if (std::string err = input.validate(); !err.empty()) {
+    throw UserError("eval detector: --input-scale: " + err);
+  }
   int drawn = 0;
   if (!f.draw.empty()) std::filesystem::create_directories(f.draw);
   const auto r = eval::evaluate_detector(
@@ -46,7 +55,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
                                  std::filesystem::path(s.image_path).stem().string() + ".png";
         cv::imwrite((std::filesystem::path(f.draw) / name).string(),
                     eval::draw_detections(s.image, s.boxes, dets, operating));
-      });
+      },
+      input);
   const auto& m = r.metrics;
   std::cerr << std::fixed << std::setprecision(3) << "eval detector: " << r.images << " images ("
             << r.skipped << " skipped), " << det.backend() << " backend, "
@@ -81,6 +91,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["ignored_overlapped"] = m.ignored_overlapped;
   j["score_threshold"] = operating;
   j["nms_iou_threshold"] = dopt.nms_iou_threshold;
+  j["input_scale"] = {input.scale_x, input.scale_y};
   j["images"] = r.images;
   j["skipped_images"] = r.skipped;
   j["data"] = f.data;
@@ -131,6 +142,11 @@ void add_eval_detector_command(CLI::App& ev) {
                 "boxes below --min-height are (0 = count all). The NMS (--nms, 0.3) drops such "
                 "cones by design; at its value the metric scores what the detector should find")
       ->check(CLI::Range(0.0, 1.0));
+  c->add_option("--input-scale", f->input_scale,
+                "Resize each image by SX (and SY) before the detector; detections are mapped "
+                "back and scored against the labels as stored. For a set exported stretched, "
+                "e.g. bgracing's 16:9 frames squeezed to 640x640: --input-scale 1.78 1")
+      ->expected(1, 2);
   c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
   c->add_option("--json", f->json, "Write the metrics here")->required();

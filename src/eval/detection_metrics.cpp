@@ -153,10 +153,24 @@ nlohmann::json to_json(const DetectionMetrics& m) {
 
 namespace conesight::eval {
 
+std::string DetectorInputOptions::validate() const {
+  for (const auto& [name, v] : {std::pair{"scale_x", scale_x}, std::pair{"scale_y", scale_y}}) {
+    if (!(v > 0 && v <= 8)) {
+      return std::string(name) + " must lie in (0, 8], got " + std::to_string(v);
+    }
+  }
+  return {};
+}
+
 DetectorEvalReport evaluate_detector(
     detect::Detector& detector, const std::vector<io::YoloDataset>& datasets,
     const DetectionMetricsOptions& options, const std::function<void(const std::string&)>& log,
-    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>& draw) {
+    const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>& draw,
+    const DetectorInputOptions& input) {
+  if (std::string err = input.validate(); !err.empty()) {
+    throw std::invalid_argument("evaluate_detector: " + err);
+  }
+  const bool rescale = input.scale_x != 1 || input.scale_y != 1;
   DetectorEvalReport r;
   DetectionEvaluator ev(options);
   const auto t0 = std::chrono::steady_clock::now();
@@ -170,7 +184,23 @@ DetectorEvalReport evaluate_detector(
         ++r.skipped;
         continue;
       }
-      auto dets = detector.detect(s->image);
+      auto dets = [&]() -> core::Result<std::vector<detect::Detection>> {
+        if (!rescale) return detector.detect(s->image);
+        cv::Mat resized;
+        cv::resize(s->image, resized, cv::Size(), input.scale_x, input.scale_y,
+                   input.scale_x * input.scale_y < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
+        auto found = detector.detect(resized);
+        if (!found) return found;
+        // Pixel centres are at integers (docs/conventions.md): cv::resize maps u to
+        // (u + 0.5) * s - 0.5, so that is undone.
+        std::vector<detect::Detection> mapped = std::move(found).value();
+        const auto back = [](double u, double scale) { return (u + 0.5) / scale - 0.5; };
+        for (auto& det : mapped) {
+          det.box = {back(det.box.x_min, input.scale_x), back(det.box.y_min, input.scale_y),
+                     back(det.box.x_max, input.scale_x), back(det.box.y_max, input.scale_y)};
+        }
+        return mapped;
+      }();
       if (!dets) {
         log("skipping " + (d.root / s->image_path).string() + ": " + dets.error().message);
         ++r.skipped;

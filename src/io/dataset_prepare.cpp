@@ -39,6 +39,7 @@ std::string PrepareOptions::validate() const {
   if (tile_width < 16 || tile_height < 16) return "tile: must be at least 16x16 px";
   if (scale < 0) return "scale: must not be negative";
   if (target_median_height_px < 0) return "target_median_height_px: must not be negative";
+  if (!(stretch_x > 0 && stretch_x <= 8)) return "stretch_x: must lie in (0, 8]";
   if (!(min_visible_fraction > 0 && min_visible_fraction <= 1))
     return "min_visible_fraction: must be in (0, 1]";
   if (min_box_height_px < 0) return "min_box_height_px: must not be negative";
@@ -79,9 +80,10 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
     ++sum.images;
     sum.boxes_in += static_cast<int>(sample.boxes.size());
     cv::Mat img = sample.image;
-    if (sum.scale != 1.0) {
-      cv::resize(img, img, cv::Size(), sum.scale, sum.scale,
-                 sum.scale < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    if (sum.scale != 1.0 || o.stretch_x != 1.0) {
+      const double fx = sum.scale * o.stretch_x;
+      cv::resize(img, img, cv::Size(), fx, sum.scale,
+                 fx * sum.scale < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
     }
     // Image coordinates scale about the edge origin (-0.5).
     const double sx = static_cast<double>(img.cols) / sample.width;
@@ -124,8 +126,9 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
   }
   sum.median_height_out_px = median(heights_out);
   std::ostringstream yaml;
-  yaml << "# conesight dataset prepare of " << ds.root.string() << ": scale " << sum.scale
-       << ", tiles " << o.tile_width << "x" << o.tile_height << "\n"
+  yaml << "# conesight dataset prepare of " << ds.root.string() << ": scale " << sum.scale;
+  if (o.stretch_x != 1.0) yaml << ", horizontal stretch " << o.stretch_x;
+  yaml << ", tiles " << o.tile_width << "x" << o.tile_height << "\n"
        << yolo_data_yaml_body();
   write_file_atomic(out / "data.yaml", yaml.str());
   return sum;

@@ -100,5 +100,42 @@ TEST(DatasetPrepare, ScalesToTheTargetHeightAndPadsSmallImages) {
   fs::remove_all(out);
 }
 
+TEST(DatasetPrepare, StretchUndoesASqueezedExport) {
+  // A 16:9 frame stored squeezed to 320x320: stretched back by 1.78 the box is as wide again,
+  // as tall as before, and the scale from a target height ignores the stretch.
+  const int W = 320, H = 320;
+  const core::Box squeezed{100, 100, 109, 140};  // 9 x 40 px
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(200, 200, 200));
+  img(cv::Rect(100, 100, 9, 40)).setTo(cv::Scalar(0, 0, 255));
+  const fs::path in = make_dataset("stretch", img, line(2, squeezed, W, H));
+  const fs::path out = in.string() + "_out";
+  fs::remove_all(out);
+  PrepareOptions o;
+  o.stretch_x = 1.78;
+  o.target_median_height_px = 40;  // = the box height: scale 1
+  const PrepareSummary s = prepare_yolo_dataset(open_yolo_dataset(in), out, o);
+  EXPECT_NEAR(s.scale, 1.0, 1e-9);
+  EXPECT_EQ(s.tiles, 1);  // 570x320 fits one 800x320 tile
+  const auto t = load_yolo_sample(open_yolo_dataset(out), 0);
+  ASSERT_TRUE(t.ok());
+  ASSERT_EQ(t->boxes.size(), 1u);
+  const core::Box& b = t->boxes[0].box;
+  const double sx = 570.0 / W;  // the image is 570 px wide: labels follow its true factor
+  EXPECT_NEAR(b.x_min, (squeezed.x_min + 0.5) * sx - 0.5, 1e-3);
+  EXPECT_NEAR(b.width(), 9 * sx, 1e-3);
+  EXPECT_NEAR(b.height(), 40, 1e-3);
+  // The painted box still fills its label: red inside, grey beyond, in the stretched image.
+  EXPECT_EQ(t->image.at<cv::Vec3b>(120, static_cast<int>((b.x_min + b.x_max) / 2)),
+            cv::Vec3b(0, 0, 255));
+  EXPECT_EQ(t->image.at<cv::Vec3b>(120, static_cast<int>(b.x_max) + 2),
+            cv::Vec3b(200, 200, 200));
+  EXPECT_EQ(t->image.at<cv::Vec3b>(120, 600), cv::Vec3b(114, 114, 114));  // padding
+  PrepareOptions bad;
+  bad.stretch_x = 0;
+  EXPECT_THROW(prepare_yolo_dataset(open_yolo_dataset(in), out, bad), std::invalid_argument);
+  fs::remove_all(in);
+  fs::remove_all(out);
+}
+
 }  // namespace
 }  // namespace conesight::io

@@ -16,6 +16,7 @@
 #include "conesight/core/result.h"
 #include "conesight/detect/detector.h"
 #include "conesight/eval/detection_metrics.h"
+#include "conesight/io/dataset_prepare.h"
 #include "detect/yolo_net.h"
 #include "train/detector_loss.h"
 
@@ -269,6 +270,35 @@ TEST(DetectorTraining, ATinyNetworkOverfitsAHandfulOfImages) {
   EXPECT_LT(r.epochs.back().loss, 0.5 * r.epochs.front().loss);
   // Seen images: essentially every cone found, with the right colour.
   EXPECT_GT(score(r.model, data).map50, 0.9);
+
+  // The same images squeezed to half their width (as some exports store 16:9 frames): fed
+  // to the detector stretched back (input scale 2, 1), the detections are mapped into the
+  // squeezed images' pixels and match their labels; left squeezed, the cones are half as
+  // wide as the network learnt.
+  io::PrepareOptions squeeze;
+  squeeze.scale = 1;
+  squeeze.stretch_x = 0.5;
+  squeeze.tile_width = 64;
+  squeeze.tile_height = 64;
+  squeeze.min_box_height_px = 0;
+  const fs::path squeezed = scratch("overfit_squeezed");
+  io::prepare_yolo_dataset(io::open_yolo_dataset(data), squeezed, squeeze);
+  detect::DetectorOptions dopt;
+  dopt.score_threshold = 0.01;
+  detect::Detector det = detect::Detector::load(r.model, dopt);
+  eval::DetectorInputOptions stretch_back;
+  stretch_back.scale_x = 2;
+  const double map_back = eval::evaluate_detector(det, {io::open_yolo_dataset(squeezed)}, {},
+                                                  quiet, nullptr, stretch_back)
+                              .metrics.map50;
+  const double map_as_stored = score(r.model, squeezed).map50;
+  EXPECT_GT(map_back, 0.8);
+  EXPECT_GT(map_back, map_as_stored + 0.2) << "as stored: " << map_as_stored;
+  eval::DetectorInputOptions bad;
+  bad.scale_y = 0;
+  EXPECT_THROW(eval::evaluate_detector(det, {io::open_yolo_dataset(squeezed)}, {}, quiet,
+                                       nullptr, bad),
+               std::invalid_argument);
 }
 
 TEST(DetectorTraining, SameSeedSameRunAndResumeContinuesExactly) {

@@ -90,6 +90,17 @@ double average_precision(const std::vector<bool>& true_positive_by_score, int tr
 /// "median_iou_by_height" (list of {"lo_px","hi_px","n","median_iou"}).
 nlohmann::json to_json(const DetectionMetrics& m);
 
+/// How evaluate_detector() feeds the images to the detector.
+struct DetectorInputOptions {
+  /// Each image is resized by these factors before the detector sees it, and the detections
+  /// are mapped back to the image's own pixels, where they are scored against its labels.
+  /// For a set exported stretched (e.g. 16:9 frames squeezed to 640x640: x 1.78, y 1) this
+  /// shows the detector its cones at their true shape. 1, 1 = as stored.
+  double scale_x = 1, scale_y = 1;
+  /// Empty when valid, else what is wrong (factors must lie in (0, 8]).
+  std::string validate() const;
+};
+
 /// What evaluate_detector() ran over.
 struct DetectorEvalReport {
   DetectionMetrics metrics;
@@ -102,12 +113,14 @@ struct DetectorEvalReport {
 /// threshold should be low (e.g. 0.01) so that the PR curve is complete; precision and recall
 /// are taken at options.score_threshold. `log` gets skipped images and progress.
 /// `draw`, when given, is called for each image with its truth and detections (for
-/// pictures).
+/// pictures), both in the image's own pixels. Throws std::invalid_argument when `input` is
+/// invalid.
 DetectorEvalReport evaluate_detector(
     detect::Detector& detector, const std::vector<io::YoloDataset>& datasets,
     const DetectionMetricsOptions& options, const std::function<void(const std::string&)>& log,
     const std::function<void(const io::YoloSample&, const std::vector<detect::Detection>&)>& draw =
-        nullptr);
+        nullptr,
+    const DetectorInputOptions& input = {});
 
 /// The image with its truth boxes (thin, white) and the detections at or above
 /// `score_threshold` (thick, in the class's colour, with the score).

@@ -18,6 +18,10 @@ struct PrepareOptions {
   /// Scale: explicit (> 0), or from the target's median box height (> 0), else 1.
   double scale = 0;
   double target_median_height_px = 0;
+  /// A further horizontal factor on top of the scale, for a set whose export stretched its
+  /// frames (e.g. 16:9 frames squeezed to 640x640: 1.78), so that cones get their true
+  /// shape back; box heights, and so the scale from a target height, are not affected.
+  double stretch_x = 1;
   /// A clipped box is kept when at least this fraction of its area lies in the tile.
   double min_visible_fraction = 0.5;
   double min_box_height_px = 3;  ///< smaller boxes (after scaling and clipping) are dropped
