@@ -79,13 +79,20 @@ bool sample(const cv::Mat& img, double x, int y, double& value, double& dx) {
 
 // Sub-pixel disparity of a set of pixels that share (nearly) one disparity: minimises
 // sum (L(u, v) - R(u - d, v) - b)^2 over d and a brightness offset b by Gauss-Newton.
-std::optional<double> refine(const cv::Mat& left, const cv::Mat& right,
-                             const std::vector<cv::Point>& pixels, double d0) {
+struct Refined {
+  double disparity_px = 0;
+  double sigma_px = 0;  // standard error of the fit, from its residuals and curvature
+};
+std::optional<Refined> refine(const cv::Mat& left, const cv::Mat& right,
+                              const std::vector<cv::Point>& pixels, double d0) {
   if (pixels.size() < 10) return std::nullopt;
   double d = d0, b = 0;
+  double h00 = 0, h01 = 0, h11 = 0, sse = 0;
+  int n = 0;
   for (int it = 0; it < 10; ++it) {
-    double h00 = 0, h01 = 0, h11 = 0, g0 = 0, g1 = 0;
-    int n = 0;
+    h00 = h01 = h11 = sse = 0;
+    double g0 = 0, g1 = 0;
+    n = 0;
     for (const cv::Point& p : pixels) {
       double r_val, r_dx;
       if (!sample(right, p.x - d, p.y, r_val, r_dx)) continue;
@@ -96,6 +103,7 @@ std::optional<double> refine(const cv::Mat& left, const cv::Mat& right,
       h11 += jb * jb;
       g0 += jd * res;
       g1 += jb * res;
+      sse += res * res;
       ++n;
     }
     if (n < 10) return std::nullopt;
@@ -108,7 +116,11 @@ std::optional<double> refine(const cv::Mat& left, const cv::Mat& right,
     if (!std::isfinite(d) || std::abs(d - d0) > 1.5) return std::nullopt;
     if (std::abs(step_d) < 1e-4) break;
   }
-  return d;
+  // Var(d) = s^2 (H^-1)_00, s^2 the residual variance (two parameters fitted). Pixels of
+  // one cone are not independent (bilinear sampling, image blur), so this is a lower bound.
+  const double det = h00 * h11 - h01 * h01;
+  const double s2 = sse / std::max(1, n - 2);
+  return Refined{d, std::sqrt(s2 * h11 / det)};
 }
 
 }  // namespace
@@ -349,10 +361,17 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
     std::vector<cv::Point> pixels;
     for (const Point* p : chosen_pts) pixels.emplace_back(p->u, p->v);
     if (const auto refined = refine(left, right, pixels, d_median)) {
+      // The fit and SGM's median are two estimates of one disparity: weighted by their
+      // variances, a far cone's fit on a few dozen pixels (seen 0.2-0.4 px off where SGM
+      // was within 0.2 px) leans on SGM, a near cone's fit on hundreds of pixels wins.
+      const double w_sgm = 1 / (options_.disparity_sigma_px * options_.disparity_sigma_px);
+      const double w_fit = 1 / std::max(refined->sigma_px * refined->sigma_px, 1e-12);
+      const double d = (w_sgm * d_median + w_fit * refined->disparity_px) / (w_sgm + w_fit);
+      est.disparity_fit_sigma_px = refined->sigma_px;
       // Moving the whole surface to the refined disparity scales its points about the
       // optical centre by d_median / d.
-      centroid *= d_median / *refined;
-      est.disparity_px = *refined;
+      centroid *= d_median / d;
+      est.disparity_px = d;
       est.disparity_refined = true;
     }
   }

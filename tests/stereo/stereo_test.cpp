@@ -223,6 +223,58 @@ TEST(Stereo, ASameColourConeInFrontIsToldByItsBoxAndLeftOut) {
   EXPECT_NEAR(near_est->disparity_px, 14.0, 0.5);
 }
 
+// A textured cone whose right image is shifted by 21.3 px, in a disparity map that says 21
+// (SGM's pixel locking): the sub-pixel fit finds the shift, and its result is weighted
+// against SGM's median by their variances.
+TEST(Stereo, TheSubPixelFitFindsTheShiftAndIsWeightedAgainstSgm) {
+  PaintedScene p;
+  const double d_true = 21.3;
+  cv::Mat right(p.image.size(), CV_8UC3, cv::Scalar(90, 90, 90));
+  // Brightness stripes across the cone (period 7 px), so that a shift changes the picture.
+  const auto colour = [](double u) {
+    const double k = 0.75 + 0.25 * std::sin(2 * M_PI * u / 7);
+    return cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * k),
+                     cv::saturate_cast<uchar>(kYellow[1] * k),
+                     cv::saturate_cast<uchar>(kYellow[2] * k));
+  };
+  for (int v = 150; v < 220; ++v) {
+    for (int u = 300; u < 360; ++u) {
+      if (in_cone(kBox, u, v)) p.paint(u, v, colour(u), 21.f);
+    }
+    // The right image at column x shows what the left shows at x + d_true; the texture runs
+    // a pixel past the cone's outline, so that the fit's interpolation at the outline sees
+    // the cone rather than an outline rounded to whole pixels.
+    for (int x = 250; x < 360; ++x) {
+      const double u = x + d_true;
+      const int u0 = static_cast<int>(std::floor(u));
+      if (in_cone(kBox, u0 - 1, v) || in_cone(kBox, u0, v) || in_cone(kBox, u0 + 1, v) ||
+          in_cone(kBox, u0 + 2, v)) {
+        right.at<cv::Vec3b>(v, x) = colour(u);
+      }
+    }
+  }
+  const auto run = [&](double sgm_sigma_px) {
+    ClusterOptions o;
+    o.disparity_sigma_px = sgm_sigma_px;
+    const ConeClusterLocalizer loc(p.rect.rectified_camera(), p.rect.baseline_m(),
+                                   p.rect.T_vehicle_rectified(), o);
+    const auto est = loc.localize(p.image, right, p.disparity, kBox, core::ConeClass::kYellow);
+    EXPECT_TRUE(est.ok()) << est.error().message;
+    return est.ok() ? *est : StereoConeEstimate{};
+  };
+  const StereoConeEstimate fit_only = run(1e3), sgm_only = run(1e-4), by_default = run(0.2);
+  ASSERT_TRUE(fit_only.disparity_refined);
+  EXPECT_NEAR(fit_only.disparity_px, d_true, 0.05);
+  EXPECT_GT(fit_only.disparity_fit_sigma_px, 0);
+  EXPECT_LT(fit_only.disparity_fit_sigma_px, 0.05);
+  EXPECT_NEAR(sgm_only.disparity_px, 21.0, 1e-3);
+  // Hundreds of pixels: the fit is far surer than SGM's 0.2 px and carries the default.
+  EXPECT_NEAR(by_default.disparity_px, fit_only.disparity_px, 0.02);
+  // Equal variances: the mean of the two.
+  const StereoConeEstimate equal = run(fit_only.disparity_fit_sigma_px);
+  EXPECT_NEAR(equal.disparity_px, 0.5 * (21.0 + fit_only.disparity_px), 1e-6);
+}
+
 TEST(Stereo, BadInputFailsWithAReason) {
   const auto& f = frames().frames.front();
   const auto& left = camera(f, "stereo_left");

@@ -25,7 +25,8 @@ struct ClusterOptions {
   /// Move the visible-surface centroid onto the cone's axis and down to the ground: the
   /// points lie on the near half of the body, on average pi/4 of the radius in front of it.
   bool correct_surface_bias = true;
-  /// Disparity error of the matcher, px (the paper measured 0.15 px), for the covariance.
+  /// Disparity error of the matcher, px (the paper measured 0.15 px), for the covariance and
+  /// as the weight of SGM's median disparity against the sub-pixel fit's (refine_disparity).
   double disparity_sigma_px = 0.2;
   /// Clusters within this hue of the winner and within a cone's size of it are merged into it
   /// (the stripe often splits a cone in two), degrees.
@@ -50,6 +51,8 @@ struct ClusterOptions {
   /// given. SGM's sub-pixel interpolation is biased towards whole pixels ("pixel locking"), and
   /// all pixels of a far cone share nearly one disparity, so averaging them cannot remove
   /// that bias; a direct sub-pixel fit of the whole cone does.
+  /// The fit's result is combined with SGM's median, each weighted by its inverse variance
+  /// (the fit's from its residuals, SGM's disparity_sigma_px).
   bool refine_disparity = true;
 
   /// Empty when valid, otherwise "key: reason".
@@ -68,6 +71,9 @@ struct StereoConeEstimate {
   double cluster_hue_deg = 0;   ///< mean hue of the chosen cluster
   double disparity_px = 0;      ///< the cone's disparity (refined when refinement ran), px
   bool disparity_refined = false;
+  /// Standard error of the sub-pixel fit alone (from its residuals; a lower bound, as the
+  /// pixels of one cone are not independent), px; 0 when no refinement ran.
+  double disparity_fit_sigma_px = 0;
 };
 
 /// Localises cones from a rectified left image and its disparity. Thread-safe.
