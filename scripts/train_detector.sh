@@ -5,14 +5,16 @@
 # Every stage skips what is already there, so an interrupted run continues where it stopped
 # (training resumes from its last checkpoint).
 # Usage: scripts/train_detector.sh [WORK_DIR] [stage...]
-#   stages: data train eval finetune (default: data train eval; finetune is the optional
-#   fine-tuning on the public real set, run after them)
+#   stages: data train eval finetune crossval (default: data train eval; finetune is the
+#   fine-tuning on the public real set, run after them; crossval the same with another run
+#   held out, for the figures only)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 work="${1:-$root/work/detector}"
 shift || true
 stages="${*:-data train eval}"
-cs="$root/build/apps/conesight/conesight"
+# CONESIGHT: another conesight binary (default: this checkout's build).
+cs="${CONESIGHT:-$root/build/apps/conesight/conesight}"
 tracks_dir="$root/../shared/data/tracks"
 mkdir -p "$work"
 
@@ -93,39 +95,67 @@ if [[ " $stages " == *" eval "* ]]; then
       --json "$work/eval_synthetic_$seed.json" 2>&1 | grep "mAP" | sed "s|^|  $seed $(basename "$(track_of "$seed")" .csv):|"
   done
   if [[ -d "$root/../shared/data/real/bgracing" ]]; then
+    # bgracing stores 16:9 frames squeezed to 640x640: the detector sees them stretched
+    # back (--input-scale), its boxes are scored against the labels as stored.
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
-      --min-height 8 --json "$work/eval_bgracing.json" --plots "$work/plots_bgracing"
+      --min-height 8 --input-scale 1.78 1 --json "$work/eval_bgracing.json" \
+      --plots "$work/plots_bgracing"
   fi
 fi
 
-if [[ " $stages " == *" finetune "* ]]; then
-  # Fine-tuning on the real bgracing set: runs autox and skidpad train, run autox6 is held out
-  # (whole runs, so that no frame of the held-out run has a near-twin in training).
-  real="$root/../shared/data/real/bgracing"
-  split() {  # name pattern...
-    local out="$work/real/$1"; shift
-    rm -rf "$out"; mkdir -p "$out/images" "$out/labels"
-    cp "$real/data.yaml" "$out/"
-    for pat in "$@"; do
-      for img in "$real"/images/$pat; do
-        local stem; stem="$(basename "${img%.*}")"
-        cp "$img" "$out/images/"
-        cp "$real/labels/$stem.txt" "$out/labels/"
-      done
+# Fine-tuning on the real bgracing set (whole runs held out, so that no held-out frame has a
+# near-twin in training). bgracing stores 16:9 frames squeezed to 640x640: training sees them
+# stretched back (`dataset prepare --stretch-x 1.78`, cut into 800x320 tiles), evaluation
+# shows the detector each frame stretched back (`eval detector --input-scale 1.78 1`) and
+# scores its boxes against the labels as stored.
+real="$root/../shared/data/real/bgracing"
+split() {  # name pattern...
+  local out="$work/real/$1"; shift
+  rm -rf "$out"; mkdir -p "$out/images" "$out/labels"
+  cp "$real/data.yaml" "$out/"
+  for pat in "$@"; do
+    for img in "$real"/images/$pat; do
+      local stem; stem="$(basename "${img%.*}")"
+      cp "$img" "$out/images/"
+      cp "$real/labels/$stem.txt" "$out/labels/"
     done
-  }
-  split bgracing-train 'autox_*' 'skidpad*'
-  split bgracing-holdout 'autox6_*'
+  done
+  "$cs" dataset prepare --data "$out" --scale 1 --stretch-x 1.78 --out "$out-prepared" --force
+}
+finetune() {  # run_dir held_out_name
+  local run=$1 held=$2
   resume=()
-  if [[ -f "$work/finetune/checkpoint/state.json" ]]; then resume=(--resume); fi
-  "$cs" train detector --init "$root/models/detector/compact.pt" \
-    --data "$work/real/bgracing-train" --val "$work/real/bgracing-holdout" --val-min-height 8 \
-    --epochs 20 --batch 8 --learning-rate 3e-4 --seed 2 --threads 2 --out "$work/finetune" \
-    "${resume[@]}"
+  if [[ -f "$work/$run/checkpoint/state.json" ]]; then resume=(--resume); fi
+  if [[ ! -f "$work/$run/model.pt" ]]; then
+    "$cs" train detector --init "$root/models/detector/compact.pt" \
+      --data "$work/real/$held-train-prepared" --val "$work/real/$held-prepared" \
+      --val-min-height 8 --epochs 24 --batch 8 --learning-rate 5e-4 --seed 2 --threads 2 \
+      --out "$work/$run" "${resume[@]}"
+  fi
+}
+
+if [[ " $stages " == *" finetune "* ]]; then
+  # The shipped fine-tuned model: runs autox and skidpad train, run autox6 is held out.
+  split autox6-train 'autox_*' 'skidpad*'
+  split autox6 'autox6_*'
+  finetune finetune autox6
   cp "$work/finetune/model.pt" "$root/models/detector/compact_finetuned_bgracing.pt"
   cp "$work/finetune/log.csv" "$root/models/detector/compact_finetuned_bgracing_train_log.csv"
-  for m in compact compact_finetuned_bgracing; do
-    "$cs" eval detector --model "$root/models/detector/$m.pt" --data "$work/real/bgracing-holdout" \
-      --min-height 8 --json "$work/eval_holdout_$m.json" --plots "$work/plots_holdout_$m"
+  for m in synthetic_only:"$root/models/detector/compact.pt" finetuned:"$work/finetune/model.pt"; do
+    "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
+      --input-scale 1.78 1 --json "$work/eval_holdout_autox6_${m%%:*}.json"
+  done
+fi
+
+if [[ " $stages " == *" crossval "* ]]; then
+  # Optional, outside the recipe's time budget: the other way round, run skidpad (the only one
+  # with small orange cones) held out and autox + autox6 training, so that the fine-tuned
+  # figure does not rest on one held-out run.
+  split skidpad-train 'autox_*' 'autox6_*'
+  split skidpad 'skidpad*'
+  finetune finetune_skidpad skidpad
+  for m in synthetic_only:"$root/models/detector/compact.pt" finetuned:"$work/finetune_skidpad/model.pt"; do
+    "$cs" eval detector --model "${m#*:}" --data "$work/real/skidpad" --min-height 8 \
+      --input-scale 1.78 1 --json "$work/eval_holdout_skidpad_${m%%:*}.json"
   done
 fi
