@@ -102,6 +102,16 @@ if(CONESIGHT_ENABLE_TESTS)
     --model ${PROJECT_SOURCE_DIR}/README.md --data ${smoke}/yolo --json ${smoke}/never.json)
   set_tests_properties(cli.eval.detector.bad_model PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "README.md: unknown model type")
+  add_test(NAME cli.eval.detector.bad_input_scale COMMAND conesight eval detector
+    --model ${smoke}/train/model.pt --data ${smoke}/yolo --input-scale 1.78 0
+    --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.detector.bad_input_scale PROPERTIES DEPENDS cli.train.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "--input-scale: scale_y must lie in \\(0, 8\\]")
+  add_test(NAME cli.dataset.prepare.bad_stretch COMMAND conesight dataset prepare
+    --data ${smoke}/yolo --out ${smoke}/never_prepared --scale 1 --stretch-x -1)
+  set_tests_properties(cli.dataset.prepare.bad_stretch PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "stretch_x: must lie in \\(0, 8\\]")
   # The keypoint commands on the smoke recording's crops: one epoch, then its evaluation.
   add_test(NAME cli.train.keypoints.help COMMAND conesight train keypoints --help)
   set_tests_properties(cli.train.keypoints.help PROPERTIES PASS_REGULAR_EXPRESSION "--resume")

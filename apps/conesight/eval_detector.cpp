@@ -22,6 +22,14 @@ struct EvalDetectorFlags {
 };
 
 void run_eval_detector(const EvalDetectorFlags& f) {
+  eval::DetectorInputOptions input;
+  if (!f.input_scale.empty()) {
+    input.scale_x = f.input_scale[0];
+    input.scale_y = f.input_scale.size() > 1 ? f.input_scale[1] : f.input_scale[0];
+  }
+  if (std::string err = input.validate(); !err.empty()) {
+    throw UserError("eval detector: --input-scale: " + err);
+  }
   detect::DetectorOptions dopt;
   // The detector keeps nearly everything, so the PR curve and mAP are complete; precision and
   // recall are read at the operating threshold.
@@ -36,14 +44,6 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   mo.iou_threshold = f.match_iou;
   mo.ignore_overlapped_iou = f.ignore_overlapped;
   mo.score_threshold = operating;
-  eval::DetectorInputOptions input;
-  if (!f.input_scale.empty()) {
-    input.scale_x = f.input_scale[0];
-    input.scale_y = f.input_scale.size() > 1 ? f.input_scale[1] : f.input_scale[0];
-  }
-  if (std::string err = input.validate(); !err.empty()) {
-    throw UserError("eval detector: --input-scale: " + err);
-  }
   int drawn = 0;
   if (!f.draw.empty()) std::filesystem::create_directories(f.draw);
   const auto r = eval::evaluate_detector(

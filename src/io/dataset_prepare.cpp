@@ -3,10 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>
-
-#include <opencv2/imgproc.hpp>
 
 #include "conesight/io/dataset.h"
 #include "conesight/io/files.h"
@@ -63,7 +62,7 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
   if (!why.empty()) throw std::invalid_argument("dataset prepare: " + why);
   PrepareSummary sum;
   sum.median_height_in_px = median_box_height(ds);
-  sum.scale = o.scale > 0                      ? o.scale
+  sum.scale = o.scale > 0                     ? o.scale
               : o.target_median_height_px > 0 ? o.target_median_height_px / sum.median_height_in_px
                                               : 1.0;
   prepare_output_directory(out, o.force, "data.yaml");
@@ -128,8 +127,7 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
   std::ostringstream yaml;
   yaml << "# conesight dataset prepare of " << ds.root.string() << ": scale " << sum.scale;
   if (o.stretch_x != 1.0) yaml << ", horizontal stretch " << o.stretch_x;
-  yaml << ", tiles " << o.tile_width << "x" << o.tile_height << "\n"
-       << yolo_data_yaml_body();
+  yaml << ", tiles " << o.tile_width << "x" << o.tile_height << "\n" << yolo_data_yaml_body();
   write_file_atomic(out / "data.yaml", yaml.str());
   return sum;
 }

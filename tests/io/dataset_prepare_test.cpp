@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <fstream>
-
 #include <opencv2/imgcodecs.hpp>
 
 namespace conesight::io {
@@ -15,12 +14,13 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path make_dataset(const std::string& name, const cv::Mat& image, const std::string& labels) {
-  const fs::path p = fs::temp_directory_path() /
-                     ("conesight_prepare_" + name + "_" + std::to_string(::getpid()));
+  const fs::path p =
+      fs::temp_directory_path() / ("conesight_prepare_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p / "images");
   fs::create_directories(p / "labels");
-  std::ofstream(p / "data.yaml") << "names: [blue_cone, yellow_cone, orange_cone, large_orange_cone]\n";
+  std::ofstream(p / "data.yaml")
+      << "names: [blue_cone, yellow_cone, orange_cone, large_orange_cone]\n";
   cv::imwrite((p / "images/f.png").string(), image);
   std::ofstream(p / "labels/f.txt") << labels;
   return p;
@@ -28,14 +28,15 @@ fs::path make_dataset(const std::string& name, const cv::Mat& image, const std::
 
 std::string line(int cls, const core::Box& b, int w, int h) {
   char buf[128];
-  std::snprintf(buf, sizeof buf, "%d %.9f %.9f %.9f %.9f\n", cls, ((b.x_min + b.x_max) / 2 + 0.5) / w,
-                ((b.y_min + b.y_max) / 2 + 0.5) / h, b.width() / w, b.height() / h);
+  std::snprintf(buf, sizeof buf, "%d %.9f %.9f %.9f %.9f\n", cls,
+                ((b.x_min + b.x_max) / 2 + 0.5) / w, ((b.y_min + b.y_max) / 2 + 0.5) / h,
+                b.width() / w, b.height() / h);
   return buf;
 }
 
 TEST(DatasetPrepare, TilesCarryBoxesAndDropSlivers) {
   const int W = 1700, H = 500;
-  const core::Box inside{100, 50, 120, 90};     // only in the tiles at x0 = 0
+  const core::Box inside{100, 50, 120, 90};      // only in the tiles at x0 = 0
   const core::Box straddle{780, 100, 820, 140};  // x0 = 450 tile holds it whole
   const fs::path in = make_dataset("tiles", cv::Mat(H, W, CV_8UC3, cv::Scalar(10, 20, 30)),
                                    line(0, inside, W, H) + line(1, straddle, W, H));
@@ -127,8 +128,7 @@ TEST(DatasetPrepare, StretchUndoesASqueezedExport) {
   // The painted box still fills its label: red inside, grey beyond, in the stretched image.
   EXPECT_EQ(t->image.at<cv::Vec3b>(120, static_cast<int>((b.x_min + b.x_max) / 2)),
             cv::Vec3b(0, 0, 255));
-  EXPECT_EQ(t->image.at<cv::Vec3b>(120, static_cast<int>(b.x_max) + 2),
-            cv::Vec3b(200, 200, 200));
+  EXPECT_EQ(t->image.at<cv::Vec3b>(120, static_cast<int>(b.x_max) + 2), cv::Vec3b(200, 200, 200));
   EXPECT_EQ(t->image.at<cv::Vec3b>(120, 600), cv::Vec3b(114, 114, 114));  // padding
   PrepareOptions bad;
   bad.stretch_x = 0;

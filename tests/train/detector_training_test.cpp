@@ -288,17 +288,17 @@ TEST(DetectorTraining, ATinyNetworkOverfitsAHandfulOfImages) {
   detect::Detector det = detect::Detector::load(r.model, dopt);
   eval::DetectorInputOptions stretch_back;
   stretch_back.scale_x = 2;
-  const double map_back = eval::evaluate_detector(det, {io::open_yolo_dataset(squeezed)}, {},
-                                                  quiet, nullptr, stretch_back)
+  const double map_back = eval::evaluate_detector(det, {io::open_yolo_dataset(squeezed)}, {}, quiet,
+                                                  nullptr, stretch_back)
                               .metrics.map50;
   const double map_as_stored = score(r.model, squeezed).map50;
   EXPECT_GT(map_back, 0.8);
   EXPECT_GT(map_back, map_as_stored + 0.2) << "as stored: " << map_as_stored;
   eval::DetectorInputOptions bad;
   bad.scale_y = 0;
-  EXPECT_THROW(eval::evaluate_detector(det, {io::open_yolo_dataset(squeezed)}, {}, quiet,
-                                       nullptr, bad),
-               std::invalid_argument);
+  EXPECT_THROW(
+      eval::evaluate_detector(det, {io::open_yolo_dataset(squeezed)}, {}, quiet, nullptr, bad),
+      std::invalid_argument);
 }
 
 TEST(DetectorTraining, SameSeedSameRunAndResumeContinuesExactly) {

@@ -51,7 +51,7 @@ struct DetectionMetrics {
   double map50 = 0;                                ///< mean AP over classes with truth
   std::array<double, core::kNumConeClasses> ap{};  ///< per class
   std::array<int, core::kNumConeClasses> truth_count{};
-  int ignored_overlapped = 0;  ///< truth boxes left out by ignore_overlapped_iou
+  int ignored_overlapped = 0;                   ///< truth boxes left out by ignore_overlapped_iou
   double precision = 0, recall = 0;             ///< at score_threshold
   std::vector<HeightBin> median_iou_by_height;  ///< matched boxes at score_threshold
   std::vector<double> pr_recall, pr_precision;  ///< all-class PR curve (by score)

@@ -13,7 +13,7 @@
 namespace conesight::io {
 
 struct PrepareOptions {
-  int tile_width = 800;   ///< detector input, px (the binned mono image)
+  int tile_width = 800;  ///< detector input, px (the binned mono image)
   int tile_height = 320;
   /// Scale: explicit (> 0), or from the target's median box height (> 0), else 1.
   double scale = 0;
