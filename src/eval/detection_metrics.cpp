@@ -192,12 +192,14 @@ DetectorEvalReport evaluate_detector(
         auto found = detector.detect(resized);
         if (!found) return found;
         // Pixel centres are at integers (docs/conventions.md): cv::resize maps u to
-        // (u + 0.5) * s - 0.5, so that is undone.
+        // (u + 0.5) * s - 0.5, s the true factor of the whole-pixel sizes, so that is undone.
+        const double sx = static_cast<double>(resized.cols) / s->image.cols;
+        const double sy = static_cast<double>(resized.rows) / s->image.rows;
         std::vector<detect::Detection> mapped = std::move(found).value();
         const auto back = [](double u, double scale) { return (u + 0.5) / scale - 0.5; };
         for (auto& det : mapped) {
-          det.box = {back(det.box.x_min, input.scale_x), back(det.box.y_min, input.scale_y),
-                     back(det.box.x_max, input.scale_x), back(det.box.y_max, input.scale_y)};
+          det.box = {back(det.box.x_min, sx), back(det.box.y_min, sy), back(det.box.x_max, sx),
+                     back(det.box.y_max, sy)};
         }
         return mapped;
       }();
