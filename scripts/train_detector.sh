@@ -126,9 +126,14 @@ finetune() {  # run_dir held_out_name
   local run=$1 held=$2
   resume=()
   if [[ -f "$work/$run/checkpoint/state.json" ]]; then resume=(--resume); fi
+  # Four of the data stage's synthetic sets ride along (two skidpad recordings, with small
+  # and large orange cones, an autocross, the EUFS map): fine-tuned on real runs alone the
+  # model forgot the small orange cones those runs lack (held-out skidpad AP 0.004).
+  local synthetic=()
+  for seed in 101 109 102 106; do synthetic+=(--data "$work/prepared/train-stereo-$seed"); done
   if [[ ! -f "$work/$run/model.pt" ]]; then
     "$cs" train detector --init "$root/models/detector/compact.pt" \
-      --data "$work/real/$held-train-prepared" --val "$work/real/$held-prepared" \
+      --data "$work/real/$held-train-prepared" "${synthetic[@]}" --val "$work/real/$held-prepared" \
       --val-min-height 8 --epochs 24 --batch 8 --learning-rate 5e-4 --seed 2 --threads 2 \
       --out "$work/$run" "${resume[@]}"
   fi
