@@ -124,7 +124,7 @@ split() {  # name pattern...
 }
 finetune() {  # run_dir held_out_name
   local run=$1 held=$2
-  resume=()
+  local resume=()
   if [[ -f "$work/$run/checkpoint/state.json" ]]; then resume=(--resume); fi
   # Four of the data stage's synthetic sets ride along (two skidpad recordings, with small
   # and large orange cones, an autocross, the EUFS map): fine-tuned on real runs alone the
