@@ -294,6 +294,7 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
             GroundFitRecord g;
             g.frame = frame->index;
             g.cones = fit->cones_used;
+            g.prior_rejected = fit->prior_rejected;
             g.pitch_deg = fit->pitch_rad * 180 / M_PI;
             g.roll_deg = fit->roll_rad * 180 / M_PI;
             g.sigma_pitch_deg = std::sqrt(fit->covariance(0, 0)) * 180 / M_PI;
@@ -396,10 +397,12 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   }
   nlohmann::json frames = nlohmann::json::array();
   double se_pitch = 0, se_roll = 0;
-  int n_truth = 0;
+  int n_truth = 0, rejected = 0;
   for (const GroundFitRecord& g : r.ground_fit_frames) {
+    rejected += g.prior_rejected ? 1 : 0;
     nlohmann::json f = {{"frame", g.frame},
                         {"cones", g.cones},
+                        {"prior_rejected", g.prior_rejected},
                         {"pitch_deg", g.pitch_deg},
                         {"roll_deg", g.roll_deg},
                         {"sigma_pitch_deg", g.sigma_pitch_deg},
@@ -415,6 +418,7 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   }
   mono["ground_fits"] = {{"frames_fitted", r.ground_fits},
                          {"frames_failed", r.ground_fits_failed},
+                         {"frames_prior_rejected", rejected},
                          {"frames", frames}};
   if (n_truth > 0) {
     mono["ground_fits"]["rms_pitch_error_deg"] = std::sqrt(se_pitch / n_truth);

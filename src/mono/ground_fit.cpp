@@ -85,6 +85,7 @@ std::string GroundFitOptions::validate() const {
   if (!(max_fit_range_m > 0)) return "max_fit_range_m: must be positive";
   if (!(cone_misfit_px > 0)) return "cone_misfit_px: must be positive";
   if (max_iterations < 1) return "max_iterations: must be at least 1";
+  if (!(prior_gate_chi2 >= 0)) return "prior_gate_chi2: must not be negative (0 = off)";
   if (!(tilt_walk_deg_per_sqrt_s >= 0)) return "tilt_walk_deg_per_sqrt_s: must not be negative";
   return "";
 }
@@ -281,6 +282,23 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
     }
   }
   if (!g.allFinite()) return core::fail("ground fit diverged");
+  // The cones' own information is S less the prior's; their own tilt (one Gauss-Newton step
+  // from the solution without the prior) is compared with the prior through the sum of both
+  // covariances.
+  if (options_.prior_gate_chi2 > 0 && !belief.covariance.isZero()) {
+    const Mat2 H_cones = S - prior_info;
+    const Eigen::LDLT<Mat2> ldlt(H_cones);
+    if (ldlt.info() == Eigen::Success && ldlt.isPositive()) {
+      const Vec2 innovation = g + ldlt.solve(prior_info * (g - prior)) - prior;
+      const Mat2 C = ldlt.solve(Mat2::Identity()) + belief.covariance;
+      const double d2 = innovation.dot(C.ldlt().solve(innovation));
+      if (std::isfinite(d2) && d2 > options_.prior_gate_chi2) {
+        auto refit = fit(observations, estimates, GroundPrior{});
+        if (refit.ok()) refit.value().prior_rejected = true;
+        return refit;
+      }
+    }
+  }
   const double tilt_deg = g.norm() / kDegToRad;
   if (tilt_deg > options_.max_tilt_deg)
     return core::fail("ground fit: tilt " + std::to_string(tilt_deg) + " deg, over " +

@@ -152,6 +152,39 @@ TEST(GroundFit, AConeWithWrongKeypointsDoesNotTiltThePlane) {
   EXPECT_NEAR(fit->cones[0].p_cone_in_vehicle.z(), 0.0, 0.05);
 }
 
+TEST(GroundFit, ATrackedPriorTheConesContradictIsDropped) {
+  // The body pitched by 1 deg since the last fit (a braking onset) while the tracked prior
+  // still says -0.5 +- 0.1 deg: the cones alone pin the pitch to ~0.1 deg, 10 sigma away.
+  const MonoCamera s = paper_mono();
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
+  core::Rng rng(6);
+  const Frame f = make_frame(s, 1.0 * kDeg, 0.2 * kDeg, 0.5, rng);
+  const auto own = per_cone(pnp, f);
+  GroundPrior stale;
+  stale.pitch_roll = Vec2(-0.5 * kDeg, 0.2 * kDeg);
+  stale.covariance = core::Mat2::Identity() * std::pow(0.1 * kDeg, 2);
+  GroundFitOptions off;
+  off.prior_gate_chi2 = 0;
+  const auto trusting =
+      GroundFitter(s.camera, s.T_vehicle_camera, off).fit(f.observations, own, stale);
+  const GroundFitter fitter(s.camera, s.T_vehicle_camera);
+  const auto gated = fitter.fit(f.observations, own, stale);
+  const auto fresh = fitter.fit(f.observations, own);
+  ASSERT_TRUE(trusting.ok() && gated.ok() && fresh.ok());
+  EXPECT_FALSE(trusting->prior_rejected);
+  EXPECT_GT(std::abs(trusting->pitch_rad - 1.0 * kDeg), 0.3 * kDeg);  // dragged to the prior
+  EXPECT_TRUE(gated->prior_rejected);
+  EXPECT_DOUBLE_EQ(gated->pitch_rad, fresh->pitch_rad);  // as with the static prior alone
+  EXPECT_NEAR(gated->pitch_rad, 1.0 * kDeg, 4 * std::sqrt(gated->covariance(0, 0)));
+  // A prior that agrees is kept, and sharpens the pitch.
+  GroundPrior right = stale;
+  right.pitch_roll = Vec2(1.0 * kDeg, 0.2 * kDeg);
+  const auto agreed = fitter.fit(f.observations, own, right);
+  ASSERT_TRUE(agreed.ok());
+  EXPECT_FALSE(agreed->prior_rejected);
+  EXPECT_LT(agreed->covariance(0, 0), fresh->covariance(0, 0));
+}
+
 TEST(GroundFit, BadInputFailsWithAReason) {
   const MonoCamera s = paper_mono();
   const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
@@ -178,6 +211,9 @@ TEST(GroundFit, BadInputFailsWithAReason) {
   o = {};
   o.huber_px = -1;
   EXPECT_NE(o.validate().find("huber_px"), std::string::npos);
+  o = {};
+  o.prior_gate_chi2 = -1;
+  EXPECT_NE(o.validate().find("prior_gate_chi2"), std::string::npos);
   EXPECT_EQ(GroundFitOptions{}.validate(), "");
 }
 

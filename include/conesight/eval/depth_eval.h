@@ -80,6 +80,7 @@ struct PipelineReport {
 /// One frame's ground fit against the true body attitude (when the recording has it).
 struct GroundFitRecord {
   int frame = 0, cones = 0;
+  bool prior_rejected = false;         ///< the tracked prior was dropped (`prior_gate_chi2`)
   double pitch_deg = 0, roll_deg = 0;  ///< estimated
   double sigma_pitch_deg = 0, sigma_roll_deg = 0;
   bool has_truth = false;

@@ -44,6 +44,13 @@ struct GroundFitOptions {
   /// cones are still placed on it, m.
   double max_fit_range_m = 25.0;
   int max_iterations = 15;
+  /// A tracked prior (`GroundPrior` with a covariance) that this frame's cones contradict — the
+  /// squared Mahalanobis distance between the prior and the cones' own tilt, 2 degrees of
+  /// freedom, above this — is dropped and the frame fitted again with the static prior: the
+  /// body's attitude can jump faster than the tracker's random walk allows (a kerb strike, a
+  /// hard braking onset), and that frame then trusts its own cones. 9.21: 1 % of consistent
+  /// frames refitted. 0 = off.
+  double prior_gate_chi2 = 9.21;
   /// How fast the tilt may change between frames, for `GroundTracker`: a random walk of this
   /// many degrees per square root of a second (braking pitches the body by ~2 degrees within
   /// ~0.3 s; the tracker must follow that, not smooth it away).
@@ -62,6 +69,9 @@ struct GroundFit {
   core::Mat2 covariance = core::Mat2::Zero();  ///< of (pitch, roll), rad^2
   int cones_used = 0;                          ///< cones that decided the plane
   double rms_px = 0;                           ///< reprojection RMS over those cones
+  /// The tracked prior disagreed with the cones (`prior_gate_chi2`) and the fit is the one
+  /// with the static prior.
+  bool prior_rejected = false;
   /// One per input cone, in input order: on the plane where `on_ground[i]`, otherwise the
   /// input estimate unchanged (it could not be re-solved).
   std::vector<ConeEstimate> cones;
