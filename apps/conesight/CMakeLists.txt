@@ -108,6 +108,12 @@ if(CONESIGHT_ENABLE_TESTS)
   set_tests_properties(cli.eval.detector.bad_input_scale PROPERTIES DEPENDS cli.train.detector
     FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
     PASS_REGULAR_EXPRESSION "--input-scale: scale_y must lie in \\(0, 8\\]")
+  add_test(NAME cli.eval.detector.bad_box_fusion COMMAND conesight eval detector
+    --model ${smoke}/train/model.pt --data ${smoke}/yolo --box-fusion 2
+    --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.detector.bad_box_fusion PROPERTIES DEPENDS cli.train.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "box_fusion_iou: must be in 0..1")
   add_test(NAME cli.dataset.prepare.bad_stretch COMMAND conesight dataset prepare
     --data ${smoke}/yolo --out ${smoke}/never_prepared --scale 1 --stretch-x -1)
   set_tests_properties(cli.dataset.prepare.bad_stretch PROPERTIES FIXTURES_REQUIRED cli_recording

@@ -17,7 +17,7 @@ struct EvalDetectorFlags {
   int draw_count = 20;
   std::vector<std::string> data;
   double min_height = 0, match_iou = 0.5, ignore_overlapped = 0;
-  std::optional<double> threshold, nms;
+  std::optional<double> threshold, nms, box_fusion;
   std::vector<double> input_scale;
 };
 
@@ -36,6 +36,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   const double operating = f.threshold.value_or(dopt.score_threshold);
   dopt.score_threshold = 0.01;
   if (f.nms) dopt.nms_iou_threshold = *f.nms;
+  if (f.box_fusion) dopt.box_fusion_iou = *f.box_fusion;
   detect::Detector det = detect::Detector::load(f.model, dopt);
   std::vector<io::YoloDataset> sets;
   for (const auto& d : f.data) sets.push_back(io::open_yolo_dataset(d));
@@ -91,6 +92,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["ignored_overlapped"] = m.ignored_overlapped;
   j["score_threshold"] = operating;
   j["nms_iou_threshold"] = dopt.nms_iou_threshold;
+  j["box_fusion_iou"] = dopt.box_fusion_iou;
   j["input_scale"] = {input.scale_x, input.scale_y};
   j["images"] = r.images;
   j["skipped_images"] = r.skipped;
@@ -149,6 +151,9 @@ void add_eval_detector_command(CLI::App& ev) {
       ->expected(1, 2);
   c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
+  c->add_option("--box-fusion", f->box_fusion,
+                "Weighted NMS: each kept box is the score-weighted mean of the boxes it "
+                "suppresses at this IoU or more (default 0.4; 0 = plain NMS)");
   c->add_option("--json", f->json, "Write the metrics here")->required();
   c->add_option("--draw", f->draw,
                 "Write the first images with truth (white) and detections (class colour) here");

@@ -18,6 +18,7 @@ detect:
   score_threshold: 0.3
   nms_iou_threshold: 0.3
   class_agnostic_nms: true
+  box_fusion_iou: 0.4
   max_detections: 100
 mono:
   enabled: true

@@ -38,21 +38,48 @@ core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride)
 }
 
 std::vector<Detection> non_max_suppression(std::vector<Detection> dets, double iou_threshold,
-                                           bool class_agnostic, int max_detections) {
+                                           bool class_agnostic, int max_detections,
+                                           double fusion_iou) {
   std::stable_sort(dets.begin(), dets.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
   std::vector<Detection> kept;
+  // Score-weighted sums of the boxes fused into each kept one; the overlap tests use the kept
+  // box as it was found, so fusing does not drift it towards later boxes.
+  struct Sum {
+    double w = 0, x_min = 0, y_min = 0, x_max = 0, y_max = 0;
+    void add(const Detection& d) {
+      w += d.score;
+      x_min += d.score * d.box.x_min;
+      y_min += d.score * d.box.y_min;
+      x_max += d.score * d.box.x_max;
+      y_max += d.score * d.box.y_max;
+    }
+  };
+  std::vector<Sum> sums;
   for (const Detection& d : dets) {
-    if (static_cast<int>(kept.size()) >= max_detections) break;
-    bool suppressed = false;
-    for (const Detection& k : kept) {
-      if (!class_agnostic && k.cone_class != d.cone_class) continue;
-      if (core::iou(k.box, d.box) >= iou_threshold) {
-        suppressed = true;
-        break;
+    int best = -1;
+    double best_iou = 0;
+    for (std::size_t k = 0; k < kept.size(); ++k) {
+      if (!class_agnostic && kept[k].cone_class != d.cone_class) continue;
+      const double iou = core::iou(kept[k].box, d.box);
+      if (iou >= iou_threshold && iou > best_iou) {
+        best = static_cast<int>(k);
+        best_iou = iou;
       }
     }
-    if (!suppressed) kept.push_back(d);
+    if (best >= 0) {
+      if (fusion_iou > 0 && best_iou >= fusion_iou) sums[best].add(d);
+      continue;
+    }
+    if (static_cast<int>(kept.size()) >= max_detections) continue;
+    kept.push_back(d);
+    sums.emplace_back().add(d);
+  }
+  if (fusion_iou > 0) {
+    for (std::size_t k = 0; k < kept.size(); ++k) {
+      const Sum& s = sums[k];
+      kept[k].box = {s.x_min / s.w, s.y_min / s.w, s.x_max / s.w, s.y_max / s.w};
+    }
   }
   return kept;
 }

@@ -17,6 +17,9 @@ std::string DetectorOptions::validate() const {
     return "nms_iou_threshold: must be in (0, 1]";
   }
   if (max_detections < 1) return "max_detections: must be at least 1";
+  if (!(box_fusion_iou >= 0 && box_fusion_iou <= 1)) {
+    return "box_fusion_iou: must be in 0..1 (0 = off)";
+  }
   return {};
 }
 
@@ -86,7 +89,8 @@ std::vector<core::Result<std::vector<Detection>>> Detector::detect(
     std::vector<std::vector<Detection>> raw = backend_->run(batch, options_.score_threshold);
     for (std::size_t k = 0; k < idx.size(); ++k) {
       out[idx[k]] = non_max_suppression(std::move(raw[k]), options_.nms_iou_threshold,
-                                        options_.class_agnostic_nms, options_.max_detections);
+                                        options_.class_agnostic_nms, options_.max_detections,
+                                        options_.box_fusion_iou);
     }
   }
   return out;

@@ -38,6 +38,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("detect.score_threshold", o.detect.detector.score_threshold);
   f("detect.nms_iou_threshold", o.detect.detector.nms_iou_threshold);
   f("detect.class_agnostic_nms", o.detect.detector.class_agnostic_nms);
+  f("detect.box_fusion_iou", o.detect.detector.box_fusion_iou);
   f("detect.max_detections", o.detect.detector.max_detections);
   f("mono.enabled", o.mono.enabled);
   f("mono.keypoint_model", o.mono.keypoint_model);

@@ -175,7 +175,7 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
     }
     auto dets = detect::non_max_suppression(
         detect::decode_heads(views, net->config, 0.01, s->width, s->height), dopt.nms_iou_threshold,
-        dopt.class_agnostic_nms, dopt.max_detections);
+        dopt.class_agnostic_nms, dopt.max_detections, dopt.box_fusion_iou);
     std::vector<eval::TruthBox> truth;
     for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
     ev.add_image(dets, truth);

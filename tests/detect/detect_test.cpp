@@ -71,5 +71,29 @@ TEST(Boxes, NmsKeepsTheHigherBoxAndRespectsTheThreshold) {
   EXPECT_EQ(non_max_suppression(d, 0.5, true, 1).size(), 1u);
 }
 
+TEST(Boxes, WeightedNmsAveragesTheBoxesItSuppresses) {
+  std::vector<Detection> d = {
+      {core::ConeClass::kBlue, {0, 0, 10, 20}, 0.3},     // IoU 0.82 with the best
+      {core::ConeClass::kBlue, {1, 0, 11, 20}, 0.6},     // the best
+      {core::ConeClass::kYellow, {5, 0, 15, 20}, 0.5},   // IoU 0.43: suppressed, not fused
+      {core::ConeClass::kYellow, {30, 0, 40, 20}, 0.4},  // elsewhere: alone
+  };
+  // Plain NMS keeps the best box as it is.
+  const auto plain = non_max_suppression(d, 0.3, true, 300, 0);
+  ASSERT_EQ(plain.size(), 2u);
+  EXPECT_DOUBLE_EQ(plain[0].box.x_min, 1);
+  const auto fused = non_max_suppression(d, 0.3, true, 300, 0.6);
+  ASSERT_EQ(fused.size(), 2u);
+  // (0.6 * 1 + 0.3 * 0) / 0.9 and (0.6 * 11 + 0.3 * 10) / 0.9; score and class stay.
+  EXPECT_NEAR(fused[0].box.x_min, 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(fused[0].box.x_max, 32.0 / 3.0, 1e-12);
+  EXPECT_DOUBLE_EQ(fused[0].box.y_max, 20);
+  EXPECT_DOUBLE_EQ(fused[0].score, 0.6);
+  EXPECT_EQ(fused[0].cone_class, core::ConeClass::kBlue);
+  EXPECT_DOUBLE_EQ(fused[1].box.x_min, 30);
+  // A fusion threshold above their overlap fuses nothing.
+  EXPECT_DOUBLE_EQ(non_max_suppression(d, 0.3, true, 300, 0.9)[0].box.x_min, 1);
+}
+
 }  // namespace
 }  // namespace conesight::detect

@@ -137,6 +137,10 @@ TEST(Detector, BadModelFilesGiveErrorsNamingTheFile) {
   DetectorOptions bad;
   bad.nms_iou_threshold = 0;
   EXPECT_THROW(Detector::load(junk, bad), std::invalid_argument);
+  bad = {};
+  bad.box_fusion_iou = 1.5;
+  EXPECT_NE(bad.validate().find("box_fusion_iou"), std::string::npos);
+  EXPECT_THROW(Detector::load(junk, bad), std::invalid_argument);
 }
 
 TEST(Detector, RunsBatchesAndReportsBadImagesPerImage) {

@@ -36,8 +36,13 @@ core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride)
 /// with a kept box reaches `iou_threshold` (the paper drops overlapping, occluded cones on
 /// purpose, so a low threshold is right). `class_agnostic` suppresses across classes (a cone
 /// has one colour). Keeps at most `max_detections`.
-std::vector<Detection> non_max_suppression(std::vector<Detection> detections,
-                                           double iou_threshold, bool class_agnostic = true,
-                                           int max_detections = 300);
+/// With `fusion_iou` > 0 each kept box becomes the score-weighted mean (pixel edges) of itself
+/// and the boxes it suppresses at IoU >= `fusion_iou` (weighted NMS): the network predicts a
+/// cone from several anchors and cells, and their mean places the box better than the best
+/// one alone. A suppressed box fuses into the kept box it overlaps most. Scores and classes
+/// stay the kept box's. 0 = plain NMS.
+std::vector<Detection> non_max_suppression(std::vector<Detection> detections, double iou_threshold,
+                                           bool class_agnostic = true, int max_detections = 300,
+                                           double fusion_iou = 0);
 
 }  // namespace conesight::detect

@@ -31,7 +31,11 @@ struct DetectorOptions {
   /// paper drops overlapping (occluded) cones, whose 3D estimate would be poor anyway.
   double nms_iou_threshold = 0.3;
   bool class_agnostic_nms = true;  ///< a cone has one colour: suppress across classes
-  int max_detections = 100;        ///< per image, after NMS
+  /// Weighted NMS (`non_max_suppression`'s `fusion_iou`): a kept box is the score-weighted
+  /// mean of the boxes it suppresses at this IoU or more. 0 = off (plain NMS). 0.4 chosen on
+  /// the synthetic validation recordings (docs/detector.md, "Weighted NMS").
+  double box_fusion_iou = 0.4;
+  int max_detections = 100;  ///< per image, after NMS
   /// Empty when valid, otherwise what is wrong.
   std::string validate() const;
 };
