@@ -78,7 +78,7 @@ std::vector<Detection> non_max_suppression(std::vector<Detection> dets, double i
   if (fusion_iou > 0) {
     for (std::size_t k = 0; k < kept.size(); ++k) {
       const Sum& s = sums[k];
-      kept[k].box = {s.x_min / s.w, s.y_min / s.w, s.x_max / s.w, s.y_max / s.w};
+      if (s.w > 0) kept[k].box = {s.x_min / s.w, s.y_min / s.w, s.x_max / s.w, s.y_max / s.w};
     }
   }
   return kept;
