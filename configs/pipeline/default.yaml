@@ -51,6 +51,7 @@ mono:
     cone_misfit_px: 4
     max_fit_range_m: 25
     tilt_walk_deg_per_sqrt_s: 1.5
+    prior_gate_chi2: 9.21
 stereo:
   enabled: true
   max_range_m: 30

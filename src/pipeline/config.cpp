@@ -68,6 +68,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.ground.cone_misfit_px", o.mono.ground.cone_misfit_px);
   f("mono.ground.max_fit_range_m", o.mono.ground.max_fit_range_m);
   f("mono.ground.tilt_walk_deg_per_sqrt_s", o.mono.ground.tilt_walk_deg_per_sqrt_s);
+  f("mono.ground.prior_gate_chi2", o.mono.ground.prior_gate_chi2);
   f("stereo.enabled", o.stereo.enabled);
   f("stereo.max_range_m", o.stereo.max_range_m);
   f("stereo.min_box_height_px", o.stereo.min_box_height_px);
