@@ -57,6 +57,8 @@ std::vector<Detection> non_max_suppression(std::vector<Detection> dets, double i
   };
   std::vector<Sum> sums;
   for (const Detection& d : dets) {
+    // Once full, later boxes only matter for fusing into the kept ones.
+    if (static_cast<int>(kept.size()) >= max_detections && fusion_iou <= 0) break;
     int best = -1;
     double best_iou = 0;
     for (std::size_t k = 0; k < kept.size(); ++k) {

@@ -268,23 +268,10 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
       return core::fail("ground fit: fewer than " + std::to_string(options_.min_cones) +
                         " cones agree on one ground");
   }
-  // Cones that do not decide the plane are placed on it: Gauss-Newton on their own position.
-  for (std::size_t i = 0; i < cones.size(); ++i) {
-    if (cones[i].decides) continue;
-    for (int it = 0; it < options_.max_iterations; ++it) {
-      Mat2 Hgg;
-      Vec2 bg;
-      if (!linearise(i, s, Hgg, bg)) break;
-      const Vec2 ds = -cones[i].Hss.ldlt().solve(cones[i].bs);
-      if (!ds.allFinite()) break;
-      s[i] += ds;
-      if (ds.norm() < 1e-6) break;
-    }
-  }
   if (!g.allFinite()) return core::fail("ground fit diverged");
-  // The cones' own information is S less the prior's; their own tilt (one Gauss-Newton step
-  // from the solution without the prior) is compared with the prior through the sum of both
-  // covariances.
+  // Before the other cones are placed, as a rejected prior means a fresh fit. The cones' own
+  // information is S less the prior's; their own tilt (one Gauss-Newton step from the solution
+  // without the prior) is compared with the prior through the sum of both covariances.
   if (options_.prior_gate_chi2 > 0 && !belief.covariance.isZero()) {
     const Mat2 H_cones = S - prior_info;
     const Eigen::LDLT<Mat2> ldlt(H_cones);
@@ -297,6 +284,19 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
         if (refit.ok()) refit.value().prior_rejected = true;
         return refit;
       }
+    }
+  }
+  // Cones that do not decide the plane are placed on it: Gauss-Newton on their own position.
+  for (std::size_t i = 0; i < cones.size(); ++i) {
+    if (cones[i].decides) continue;
+    for (int it = 0; it < options_.max_iterations; ++it) {
+      Mat2 Hgg;
+      Vec2 bg;
+      if (!linearise(i, s, Hgg, bg)) break;
+      const Vec2 ds = -cones[i].Hss.ldlt().solve(cones[i].bs);
+      if (!ds.allFinite()) break;
+      s[i] += ds;
+      if (ds.norm() < 1e-6) break;
     }
   }
   const double tilt_deg = g.norm() / kDegToRad;
