@@ -26,6 +26,7 @@ struct DepthFlags {
   std::uint64_t seed = 1;
   bool no_ground_fit = false;
   bool no_ground_tracking = false;
+  bool no_stereo_ground = false;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
@@ -37,6 +38,7 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   o.seed = f.seed;
   o.ground_fit = !f.no_ground_fit;
   o.ground_tracking = !f.no_ground_tracking;
+  o.stereo_ground = !f.no_stereo_ground;
   if (std::string e = o.validate(); !e.empty()) throw UserError("eval depth: " + e);
   return o;
 }
@@ -90,6 +92,14 @@ void run_depth(const DepthFlags& f) {
               << report.ground_fits_failed
               << " without: too few cones); each cone on its own instead: constant " << k
               << ", see \"without_ground_fit\" in the JSON\n";
+    if (o.stereo_ground) {
+      const double ks =
+          report.mono_focal_px * eval::max_error_slope(report.mono_without_stereo_ground.bins,
+                                                       report.nondim_max_distance_m);
+      std::cerr << "  stereo ground in " << report.stereo_ground_frames.size() << " frames ("
+                << report.stereo_ground_failed << " without); the fit without it: constant " << ks
+                << ", see \"without_stereo_ground\" in the JSON\n";
+    }
   }
   print_bins("stereo", report.stereo);
   std::cerr << "  effective disparity error " << report.stereo_effective_disparity_error_px
@@ -144,6 +154,9 @@ void add_eval_command(CLI::App& app) {
   depth->add_flag("--no-ground-tracking", flags->no_ground_tracking,
                   "Fit each frame's ground from its own cones and the static prior, without the "
                   "tilt tracked from the frames before");
+  depth->add_flag("--no-stereo-ground", flags->no_stereo_ground,
+                  "Fit each frame's mono ground without the tilt of the ground the stereo pair "
+                  "sees in its disparity (the fit without it is reported beside anyway)");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
 #include "conesight/core/random.h"
@@ -78,8 +79,8 @@ std::string DepthEvalOptions::validate() const {
   if (!(bin_width_m > 0)) return "bin_width_m: must be positive";
   if (!(max_distance_m > 0)) return "max_distance_m: must be positive";
   if (!(nondim_max_distance_m > 0)) return "nondim_max_distance_m: must be positive";
-  for (const std::string& why :
-       {pnp.validate(), ground.validate(), disparity.validate(), cluster.validate()})
+  for (const std::string& why : {pnp.validate(), ground.validate(), ground_plane.validate(),
+                                 disparity.validate(), cluster.validate()})
     if (!why.empty()) return why;
   return "";
 }
@@ -158,6 +159,7 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
   ground_options.keypoint_sigma_px = o.pnp.keypoint_sigma_px;
   const mono::GroundFitter ground(mono_cam, mono_cfg.T_vehicle_camera, ground_options);
   mono::GroundTracker tracker(ground_options);
+  mono::GroundTracker tracker_mono_only(ground_options);  // for "without_stereo_ground"
 
   const stereo::StereoRectifier rect(rig);
   const stereo::DisparityEstimator sgm(o.disparity);
@@ -167,6 +169,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                                              rect.T_vehicle_rectified(), o.cluster);
   const stereo::ConeClusterLocalizer cluster_raw(rect.rectified_camera(), rect.baseline_m(),
                                                  rect.T_vehicle_rectified(), raw_options);
+  const stereo::GroundPlaneEstimator stereo_ground(rect.rectified_camera(), rect.baseline_m(),
+                                                   rect.T_vehicle_rectified(), o.ground_plane);
   const core::CameraConfig& left_cfg = rig.camera(rig.stereo.left);
   const core::CameraModel left_cam = left_cfg.model();
   const core::Transform T_rect_vehicle = rect.T_vehicle_rectified().inverse();
@@ -206,6 +210,55 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
     const io::CameraRecord* left_rec = frame->camera(rig.stereo.left);
     const io::CameraRecord* right_rec = frame->camera(rig.stereo.right);
     if ((mono_rec && mono_rec->labels) || (left_rec && left_rec->labels)) ++labelled_frames;
+    const Vec3 true_rpy = frame->vehicle
+                              ? core::rpy_from_rotation(frame->vehicle->T_world_vehicle.linear())
+                              : Vec3::Zero();
+
+    // The stereo pair first: its disparity gives the stereo cones and the ground the mono fit
+    // leans on.
+    const bool stereo_here = left_rec && right_rec && left_rec->labels && left_rec->delivered &&
+                             right_rec->delivered && !left_rec->image.empty() &&
+                             !right_rec->image.empty();
+    cv::Mat l_img, r_img;
+    std::optional<core::Result<cv::Mat>> disparity;
+    std::vector<core::Box> stereo_boxes;  // every labelled cone's jittered box, rectified
+    std::optional<stereo::GroundPlaneEstimate> ground_seen;
+    if (stereo_here) {
+      rect.rectify(left_rec->image, right_rec->image, l_img, r_img);
+      disparity = sgm.compute(l_img, r_img);
+      // Every labelled cone's box, as a detector would give them all: a cone in front of
+      // another is told by its box.
+      for (const auto& l : left_rec->labels->cones) {
+        core::Rng rng(core::Rng::derive(o.seed, 2, static_cast<std::uint64_t>(frame->index),
+                                        static_cast<std::uint64_t>(l.cone_id)));
+        stereo_boxes.push_back(to_rectified(jitter_box(l.box, o.box_jitter, rng)));
+      }
+      if (disparity->ok() && o.stereo_ground) {
+        const auto g = stereo_ground.estimate(l_img, r_img, disparity->value(), stereo_boxes);
+        if (g.ok()) {
+          // Only the direct fit's tilt is sure enough to lean on: SGM's plane alone drifts
+          // by up to a degree on weak texture.
+          if (g->refined) ground_seen = *g;
+          StereoGroundRecord rec;
+          rec.frame = frame->index;
+          rec.points = g->points;
+          rec.rms_m = g->rms_m;
+          rec.refined = g->refined;
+          rec.pitch_deg = g->pitch_rad * 180 / M_PI;
+          rec.roll_deg = g->roll_rad * 180 / M_PI;
+          rec.sigma_pitch_deg = std::sqrt(g->covariance(0, 0)) * 180 / M_PI;
+          rec.sigma_roll_deg = std::sqrt(g->covariance(1, 1)) * 180 / M_PI;
+          rec.has_truth = frame->vehicle.has_value();
+          rec.true_roll_deg = true_rpy(0) * 180 / M_PI;
+          rec.true_pitch_deg = true_rpy(1) * 180 / M_PI;
+          report.stereo_ground_frames.push_back(rec);
+        } else {
+          ++report.stereo_ground_failed;
+          if (report.stereo_ground_failure_examples.size() < kMaxFailureExamples)
+            report.stereo_ground_failure_examples.push_back(g.error().message);
+        }
+      }
+    }
 
     if (mono_rec && mono_rec->labels && mono_rec->delivered) {
       // The network's keypoints for all scorable cones of the frame, in one batch.
@@ -231,10 +284,16 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
       const std::pair<const mono::PnpLocalizer*, PipelineReport*> variants[] = {
           {&pnp, &report.mono},
           {&pnp_plain, &report.mono_without_retry},
-          {&pnp, &report.mono_without_ground_fit}};
-      std::vector<std::vector<mono::ConeObservation>> var_obs(3);
-      std::vector<std::vector<mono::ConeEstimate>> var_est(3);
-      std::vector<std::vector<const Localized*>> var_cone(3);
+          {&pnp, &report.mono_without_ground_fit},
+          {&pnp, &report.mono_without_stereo_ground}};
+      constexpr int kVariants = 4;
+      // Which variants run: 2 is the per-cone one, 3 the ground fit without the stereo ground.
+      auto runs = [&](int v) {
+        return !((v == 2 && !o.ground_fit) || (v == 3 && !(o.ground_fit && o.stereo_ground)));
+      };
+      std::vector<std::vector<mono::ConeObservation>> var_obs(kVariants);
+      std::vector<std::vector<mono::ConeEstimate>> var_est(kVariants);
+      std::vector<std::vector<const Localized*>> var_cone(kVariants);
       std::size_t scored = 0;
       for (const auto& l : mono_rec->labels->cones) {
         if (!scorable(l, o)) continue;
@@ -270,8 +329,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         cones.push_back(std::move(c));
       }
       for (const Localized& c : cones)
-        for (int v = 0; v < 3; ++v) {
-          if (v == 2 && !o.ground_fit) continue;
+        for (int v = 0; v < kVariants; ++v) {
+          if (!runs(v)) continue;
           ++variants[v].second->attempted;
           const auto est = variants[v].first->localize(c.obs);
           if (!est.ok()) {
@@ -282,12 +341,25 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
           var_est[v].push_back(*est);
           var_cone[v].push_back(&c);
         }
-      for (int v = 0; v < 3; ++v) {
-        if (o.ground_fit && v == 0) {
+      for (int v = 0; v < kVariants; ++v) {
+        if (!runs(v)) continue;
+        if (o.ground_fit && v == 3) {
           const core::TimeNs stamp = frame->stereo_stamp_ns;
           const auto fit =
               ground.fit(var_obs[v], var_est[v],
-                         o.ground_tracking ? tracker.prior(stamp) : mono::GroundPrior{});
+                         o.ground_tracking ? tracker_mono_only.prior(stamp) : mono::GroundPrior{});
+          if (fit.ok()) {
+            tracker_mono_only.update(*fit, stamp);
+            var_est[v] = fit->cones;
+          }
+        }
+        if (o.ground_fit && v == 0) {
+          const core::TimeNs stamp = frame->stereo_stamp_ns;
+          mono::GroundPrior prior = o.ground_tracking ? tracker.prior(stamp) : mono::GroundPrior{};
+          if (ground_seen)
+            prior = mono::fuse_tilt(prior, Vec2(ground_seen->pitch_rad, ground_seen->roll_rad),
+                                    ground_seen->covariance, ground_options);
+          const auto fit = ground.fit(var_obs[v], var_est[v], prior);
           ++(fit.ok() ? report.ground_fits : report.ground_fits_failed);
           if (fit.ok()) {
             tracker.update(*fit, stamp);
@@ -300,10 +372,9 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
             g.sigma_pitch_deg = std::sqrt(fit->covariance(0, 0)) * 180 / M_PI;
             g.sigma_roll_deg = std::sqrt(fit->covariance(1, 1)) * 180 / M_PI;
             if (frame->vehicle) {
-              const Vec3 rpy = core::rpy_from_rotation(frame->vehicle->T_world_vehicle.linear());
               g.has_truth = true;
-              g.true_roll_deg = rpy(0) * 180 / M_PI;
-              g.true_pitch_deg = rpy(1) * 180 / M_PI;
+              g.true_roll_deg = true_rpy(0) * 180 / M_PI;
+              g.true_pitch_deg = true_rpy(1) * 180 / M_PI;
             }
             report.ground_fit_frames.push_back(g);
           }
@@ -320,22 +391,11 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
       }
     }
 
-    if (left_rec && right_rec && left_rec->labels && left_rec->delivered && right_rec->delivered &&
-        !left_rec->image.empty() && !right_rec->image.empty()) {
-      cv::Mat l_img, r_img;
-      rect.rectify(left_rec->image, right_rec->image, l_img, r_img);
-      const auto disparity = sgm.compute(l_img, r_img);
-      if (!disparity.ok()) {
-        record_failure(report.stereo, disparity.error().message);
+    if (stereo_here) {
+      if (!disparity->ok()) {
+        record_failure(report.stereo, disparity->error().message);
       } else {
-        // Every labelled cone's box, as a detector would give them all: a cone in front of
-        // another is told by its box.
-        std::vector<core::Box> boxes;
-        for (const auto& l : left_rec->labels->cones) {
-          core::Rng rng(core::Rng::derive(o.seed, 2, static_cast<std::uint64_t>(frame->index),
-                                          static_cast<std::uint64_t>(l.cone_id)));
-          boxes.push_back(to_rectified(jitter_box(l.box, o.box_jitter, rng)));
-        }
+        const std::vector<core::Box>& boxes = stereo_boxes;
         for (std::size_t b = 0; b < left_rec->labels->cones.size(); ++b) {
           const auto& l = left_rec->labels->cones[b];
           if (!scorable(l, o)) continue;
@@ -345,7 +405,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                {std::pair{&cluster, &report.stereo},
                 std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
             ++out->attempted;
-            const auto est = loc->localize(l_img, r_img, *disparity, box, l.cone_class, boxes);
+            const auto est =
+                loc->localize(l_img, r_img, disparity->value(), box, l.cone_class, boxes);
             if (!est.ok()) {
               record_failure(*out, est.error().message);
               continue;
@@ -371,8 +432,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                              ": no ground-truth labels (labels/*.json) to evaluate against");
   report.frames = total;
   for (PipelineReport* r :
-       {&report.mono, &report.mono_without_retry, &report.mono_without_ground_fit, &report.stereo,
-        &report.stereo_without_bias_correction})
+       {&report.mono, &report.mono_without_retry, &report.mono_without_ground_fit,
+        &report.mono_without_stereo_ground, &report.stereo, &report.stereo_without_bias_correction})
     r->bins = bin_errors(r->cones, o.bin_width_m, o.max_distance_m);
   report.mono_nondim_constant =
       report.mono_focal_px * max_error_slope(report.mono.bins, o.nondim_max_distance_m);
@@ -394,6 +455,12 @@ nlohmann::json to_json(const DepthEvalReport& r) {
     mono["without_ground_fit"] = pipeline_json(r.mono_without_ground_fit);
     mono["without_ground_fit"]["nondim_constant"] =
         r.mono_focal_px * max_error_slope(r.mono_without_ground_fit.bins, r.nondim_max_distance_m);
+  }
+  if (r.mono_without_stereo_ground.attempted > 0) {
+    mono["without_stereo_ground"] = pipeline_json(r.mono_without_stereo_ground);
+    mono["without_stereo_ground"]["nondim_constant"] =
+        r.mono_focal_px *
+        max_error_slope(r.mono_without_stereo_ground.bins, r.nondim_max_distance_m);
   }
   nlohmann::json frames = nlohmann::json::array();
   double se_pitch = 0, se_roll = 0;
@@ -434,6 +501,37 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   nlohmann::json stereo = pipeline_json(r.stereo);
   stereo["effective_disparity_error_px"] = r.stereo_effective_disparity_error_px;
   stereo["without_bias_correction"] = pipeline_json(r.stereo_without_bias_correction);
+  if (!r.stereo_ground_frames.empty() || r.stereo_ground_failed > 0) {
+    nlohmann::json gf = nlohmann::json::array();
+    double sp = 0, sr = 0;
+    int nt = 0;
+    for (const StereoGroundRecord& g : r.stereo_ground_frames) {
+      nlohmann::json f = {{"frame", g.frame},
+                          {"points", g.points},
+                          {"rms_m", g.rms_m},
+                          {"refined", g.refined},
+                          {"pitch_deg", g.pitch_deg},
+                          {"roll_deg", g.roll_deg},
+                          {"sigma_pitch_deg", g.sigma_pitch_deg},
+                          {"sigma_roll_deg", g.sigma_roll_deg}};
+      if (g.has_truth) {
+        f["true_pitch_deg"] = g.true_pitch_deg;
+        f["true_roll_deg"] = g.true_roll_deg;
+        sp += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+        sr += std::pow(g.roll_deg - g.true_roll_deg, 2);
+        ++nt;
+      }
+      gf.push_back(f);
+    }
+    stereo["ground"] = {{"frames_estimated", r.stereo_ground_frames.size()},
+                        {"frames_failed", r.stereo_ground_failed},
+                        {"failure_examples", r.stereo_ground_failure_examples},
+                        {"frames", gf}};
+    if (nt > 0) {
+      stereo["ground"]["rms_pitch_error_deg"] = std::sqrt(sp / nt);
+      stereo["ground"]["rms_roll_error_deg"] = std::sqrt(sr / nt);
+    }
+  }
   return {{"frames", r.frames}, {"mono", mono}, {"stereo", stereo}};
 }
 

@@ -366,6 +366,23 @@ GroundTracker::GroundTracker(GroundFitOptions options) : options_(options) {
   if (!why.empty()) throw std::invalid_argument("ground fit options: " + why);
 }
 
+GroundPrior fuse_tilt(const GroundPrior& prior, const Vec2& pitch_roll, const Mat2& covariance,
+                      const GroundFitOptions& options) {
+  const Eigen::LDLT<Mat2> m(covariance);
+  if (!pitch_roll.allFinite() || !covariance.allFinite() || m.info() != Eigen::Success ||
+      !m.isPositive() || !(covariance.determinant() > 0))
+    return prior;
+  const Mat2 prior_cov =
+      prior.covariance.isZero()
+          ? Mat2(Mat2::Identity() * std::pow(options.prior_sigma_deg * kDegToRad, 2))
+          : prior.covariance;
+  const Mat2 info_prior = prior_cov.inverse(), info_meas = covariance.inverse();
+  GroundPrior out;
+  out.covariance = (info_prior + info_meas).inverse();
+  out.pitch_roll = out.covariance * (info_prior * prior.pitch_roll + info_meas * pitch_roll);
+  return out;
+}
+
 GroundPrior GroundTracker::prior(core::TimeNs stamp_ns) const {
   const double static_var = std::pow(options_.prior_sigma_deg * kDegToRad, 2);
   GroundPrior p;

@@ -248,5 +248,35 @@ TEST(GroundTracker, CarriesTheLastFitWidenedByTheElapsedTime) {
   EXPECT_TRUE(tracker.prior(core::kNsPerMillisecond).pitch_roll.isZero());
 }
 
+TEST(GroundPrior, AMeasurementOfTheTiltSharpensThePriorAsAProductOfGaussians) {
+  GroundFitOptions o;
+  const double s_static = o.prior_sigma_deg * kDeg;
+  // The static prior (zero covariance) and a measurement 0.1 degree sure of pitch 0.8 degrees:
+  // the product's pitch is the inverse-variance mean, its variance the inverse of the summed
+  // information.
+  const core::Mat2 meas_cov =
+      core::Vec2(std::pow(0.1 * kDeg, 2), std::pow(0.2 * kDeg, 2)).asDiagonal();
+  const GroundPrior fused =
+      fuse_tilt(GroundPrior{}, core::Vec2(0.8 * kDeg, -0.3 * kDeg), meas_cov, o);
+  const double w_static = 1 / (s_static * s_static), w_meas = 1 / meas_cov(0, 0);
+  EXPECT_NEAR(fused.pitch_roll.x(), w_meas * 0.8 * kDeg / (w_static + w_meas), 1e-12);
+  EXPECT_NEAR(fused.covariance(0, 0), 1 / (w_static + w_meas), 1e-15);
+  EXPECT_LT(fused.covariance(1, 1), meas_cov(1, 1));
+  EXPECT_LT(fused.pitch_roll.y(), 0);
+  // Two equally sure beliefs meet halfway, with half the variance.
+  GroundPrior tracked;
+  tracked.pitch_roll = core::Vec2(0.2 * kDeg, 0);
+  tracked.covariance = meas_cov;
+  const GroundPrior halfway = fuse_tilt(tracked, core::Vec2(0.4 * kDeg, 0), meas_cov, o);
+  EXPECT_NEAR(halfway.pitch_roll.x(), 0.3 * kDeg, 1e-12);
+  EXPECT_NEAR(halfway.covariance(0, 0), meas_cov(0, 0) / 2, 1e-15);
+  // A measurement without a usable covariance changes nothing.
+  const GroundPrior same = fuse_tilt(tracked, core::Vec2(5 * kDeg, 0), core::Mat2::Zero(), o);
+  EXPECT_EQ(same.pitch_roll, tracked.pitch_roll);
+  EXPECT_EQ(same.covariance, tracked.covariance);
+  const GroundPrior nan = fuse_tilt(tracked, core::Vec2(std::nan(""), 0), meas_cov, o);
+  EXPECT_EQ(nan.pitch_roll, tracked.pitch_roll);
+}
+
 }  // namespace
 }  // namespace conesight::mono

@@ -17,6 +17,7 @@
 #include "conesight/mono/pnp.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
+#include "conesight/stereo/ground_plane.h"
 
 namespace conesight::eval {
 
@@ -45,6 +46,11 @@ struct DepthEvalOptions {
   /// Carry the ground's tilt from frame to frame (mono::GroundTracker), as the pipeline does.
   bool ground_tracking = true;
   mono::GroundFitOptions ground;
+  /// Sharpen each frame's ground-fit prior with the tilt of the ground the stereo pair sees
+  /// (stereo::GroundPlaneEstimator on the frame's disparity, the labelled boxes left out), as
+  /// the pipeline does; the fit without it is reported beside as "without_stereo_ground".
+  bool stereo_ground = true;
+  stereo::GroundPlaneOptions ground_plane;
   stereo::DisparityOptions disparity;
   stereo::ClusterOptions cluster;
 
@@ -87,12 +93,29 @@ struct GroundFitRecord {
   double true_pitch_deg = 0, true_roll_deg = 0;
 };
 
+/// One frame's stereo ground (stereo::GroundPlaneEstimator) against the true body attitude.
+struct StereoGroundRecord {
+  int frame = 0, points = 0;
+  double rms_m = 0;
+  bool refined = false;  ///< the direct photometric fit was kept
+  double pitch_deg = 0, roll_deg = 0;
+  double sigma_pitch_deg = 0, sigma_roll_deg = 0;
+  bool has_truth = false;
+  double true_pitch_deg = 0, true_roll_deg = 0;
+};
+
 struct DepthEvalReport {
   PipelineReport mono;
   /// Same noise draws, each cone on its own without the leave-one-out retry (compare with
   /// mono_without_ground_fit for the retry's effect).
   PipelineReport mono_without_retry;
   PipelineReport mono_without_ground_fit;  ///< same draws, each cone on its own (no ground fit)
+  /// Same draws, the ground fit's prior without the stereo ground (when `stereo_ground`).
+  PipelineReport mono_without_stereo_ground;
+  /// The stereo ground of each frame where it was estimated, and its failures.
+  std::vector<StereoGroundRecord> stereo_ground_frames;
+  int stereo_ground_failed = 0;
+  std::vector<std::string> stereo_ground_failure_examples;
   /// Frames whose ground fit failed (their cones keep their own estimates) and succeeded.
   int ground_fits_failed = 0, ground_fits = 0;
   std::vector<GroundFitRecord> ground_fit_frames;

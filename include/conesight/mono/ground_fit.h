@@ -87,6 +87,14 @@ struct GroundPrior {
   core::Mat2 covariance = core::Mat2::Zero();  ///< rad^2; zero: use the options' static prior
 };
 
+/// `prior` sharpened by an independent Gaussian measurement of the tilt (`pitch_roll`, rad, with
+/// its `covariance`, rad^2), e.g. the stereo pair's ground (`stereo::GroundPlaneEstimator`): the
+/// product of the two Gaussians. A prior with a zero covariance is the options' static prior.
+/// A measurement whose covariance is not positive definite or not finite leaves the prior as
+/// it is.
+GroundPrior fuse_tilt(const GroundPrior& prior, const core::Vec2& pitch_roll,
+                      const core::Mat2& covariance, const GroundFitOptions& options);
+
 /// Fits one frame's mono cones jointly with their ground plane. Immutable; thread-safe.
 class GroundFitter {
  public:

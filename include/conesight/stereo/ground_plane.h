@@ -1,0 +1,123 @@
+#pragma once
+/// @file
+/// The ground's tilt against the vehicle (body pitch and roll) from the stereo disparity of the
+/// road in front of the car.
+///
+/// Why: the mono ground fit (`mono::GroundFitter`) gets the body's pitch from the frame's cones
+/// alone, about 0.3 degrees with 1 px keypoint noise and ~12 cones, and 0.3 degrees moves a
+/// cone's foot by 5 cm at 9 m. The stereo pair sees thousands of ground pixels: a pixel's height
+/// error from a disparity error sigma_d is h Z sigma_d / (f B) at range Z, so the pitch it gives,
+/// that divided by Z, is h sigma_d / (f B) whatever the range (0.1 degrees for 0.2 px on the
+/// paper's rig: h 1.15 m, f 1333 px, B 0.1 m), and many pixels pin it much further. Their errors
+/// are correlated (SGM's block and paths), so the covariance has a floor measured on the
+/// simulator's recordings (docs/localization.md).
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "conesight/core/camera_model.h"
+#include "conesight/core/geometry.h"
+#include "conesight/core/labels.h"
+#include "conesight/core/result.h"
+
+namespace conesight::stereo {
+
+struct GroundPlaneOptions {
+  /// Only ground points this far ahead of the vehicle origin decide the plane, m: nearer the
+  /// stereo pair sees no ground (the paper's rig: from ~5.5 m), farther the disparity of a few
+  /// pixels says little and the ground need not be flat.
+  double min_range_m = 4.0;
+  double max_range_m = 20.0;
+  int stride_px = 2;  ///< every stride-th pixel in each direction (neighbours are correlated)
+  /// Disparity noise of ground pixels, px: weights and the formal covariance.
+  double disparity_sigma_px = 0.3;
+  /// Points farther from the plane than this many of their own sigmas (plus `gate_floor_m`)
+  /// are left out: the bottoms of cones, kerbs, objects on the ground, mismatches.
+  double gate_sigma = 3.0;
+  double gate_floor_m = 0.03;
+  /// Tilts beyond this from the calibrated ground are rejected (not one flat ground), degrees;
+  /// it also bounds the first pass (points up to this slope from z = 0 count as ground).
+  double max_tilt_deg = 5.0;
+  int min_points = 300;  ///< fewer ground points than this: no estimate
+  /// Added to the formal standard deviations of pitch and roll (in quadrature), degrees:
+  /// neighbouring pixels' errors are correlated, so the formal covariance of thousands of
+  /// points is too small by far. SGM's plane alone: its drift on weak texture biased the tilt
+  /// by up to 0.16 degrees in pitch and 0.56 in roll on rendered frames (ground_plane_test);
+  /// after the direct fit (`refine_photometric`) by up to 0.01 and 0.04.
+  double disparity_sigma_floor_deg = 0.3;
+  double refined_pitch_floor_deg = 0.05;
+  double refined_roll_floor_deg = 0.2;
+  int max_iterations = 8;
+  /// Two-point plane hypotheses tried for the start (RANSAC, deterministic).
+  int ransac_trials = 200;
+  /// With the images given, refine the plane by matching the ground's pixels between the two
+  /// images directly (the disparity of a plane is an affine function of the pixel; Gauss-
+  /// Newton on pitch, roll and a brightness offset, Huber weights). Why: SGM on the road's
+  /// weak texture drifts by 0.5-1.5 px over regions of a hundred pixels (measured against
+  /// the simulator's true disparity), which biases the plane by tenths of a degree; the
+  /// direct fit uses every pixel's gradient at once.
+  bool refine_photometric = true;
+  /// Gaussian blur of both images for the direct fit's finest level, px (sigma; the coarser
+  /// levels blur 4 and 2 times as much): averages the sensor's noise.
+  double photometric_blur_px = 1.0;
+  /// The direct fit is dropped (the SGM plane stands) when it moves the tilt by more than
+  /// this from SGM's plane, degrees: it converged onto something else.
+  double max_refine_step_deg = 1.0;
+  /// The direct fit is kept only where the road has texture: the band-passed image's RMS at
+  /// least this many times the fit's residual RMS (the noise). Rendered roads: 15-25 on
+  /// textured asphalt, 2-5 on the smooth grey ones where the fit was off by 0.1-0.5 degrees.
+  double min_texture_ratio = 8.0;
+
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// The ground's tilt in the vehicle frame.
+struct GroundPlaneEstimate {
+  /// As `mono::GroundFit`: `core::rotation_from_rpy(roll, pitch, 0)` is the body's attitude
+  /// over the ground, radians (pitch > 0: nose down); the ground is the plane through the
+  /// vehicle origin with normal `rotation_from_rpy(roll, pitch, 0).row(2)` in the vehicle frame.
+  double pitch_rad = 0, roll_rad = 0;
+  core::Mat2 covariance = core::Mat2::Zero();  ///< of (pitch, roll), rad^2, floor included
+  int points = 0;                              ///< SGM ground points of the last pass
+  double rms_m = 0;                            ///< their distance from the plane, RMS, m
+  bool refined = false;                        ///< the direct fit ran and was kept
+  int refine_pixels = 0;                       ///< pixels of the direct fit
+  double refine_rms = 0;                       ///< its grey-level residual, RMS (0..255 scale)
+  /// The band-passed left image over the fit's pixels, RMS: the texture the fit had.
+  double texture_rms = 0;
+};
+
+/// Fits the ground plane to a disparity map. Immutable; thread-safe.
+class GroundPlaneEstimator {
+ public:
+  /// `camera`: the rectified left camera the disparity is measured in; `baseline_m` > 0;
+  /// `T_vehicle_camera`: vehicle from that camera's optical frame. Throws
+  /// std::invalid_argument on invalid options or a baseline <= 0.
+  GroundPlaneEstimator(core::CameraModel camera, double baseline_m,
+                       core::Transform T_vehicle_camera, GroundPlaneOptions options = {});
+
+  /// `disparity`: CV_32FC1 of the camera's size (invalid pixels <= 0). Pixels inside
+  /// `exclude` (the frame's cone boxes, pixels) are not ground. Fails with a message for a
+  /// map of the wrong size or type, too few ground points, or a tilt beyond `max_tilt_deg`.
+  core::Result<GroundPlaneEstimate> estimate(const cv::Mat& disparity,
+                                             const std::vector<core::Box>& exclude = {}) const;
+
+  /// As above, then refined on the rectified images (8-bit BGR or grey, the camera's size;
+  /// `refine_photometric`). When the refinement cannot run or is implausible, the result is
+  /// the disparity's plane with `refined` false.
+  core::Result<GroundPlaneEstimate> estimate(const cv::Mat& left, const cv::Mat& right,
+                                             const cv::Mat& disparity,
+                                             const std::vector<core::Box>& exclude = {}) const;
+
+  const GroundPlaneOptions& options() const { return options_; }
+
+ private:
+  core::CameraModel camera_;
+  double baseline_;
+  core::Transform T_vehicle_camera_;
+  GroundPlaneOptions options_;
+};
+
+}  // namespace conesight::stereo
