@@ -1,11 +1,13 @@
 // Cost of the stereo pipeline (paper V-D) on a rendered frame of the default rig: SGM disparity
-// of the full 800x320 pair, and per-cone clustering with and without the sub-pixel refinement.
+// of the full 800x320 pair, per-cone clustering with and without the sub-pixel refinement, and
+// the road's tilt (SGM's plane alone, and with the direct photometric fit).
 // Run: ./build/bench/stereo_benchmark
 #include <benchmark/benchmark.h>
 
 #include "conesight/sim/simulator.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
+#include "conesight/stereo/ground_plane.h"
 
 namespace {
 
@@ -65,6 +67,53 @@ void BM_ClusterPerCone(benchmark::State& s) { cluster(s, false); }
 void BM_ClusterPerConeRefined(benchmark::State& s) { cluster(s, true); }
 BENCHMARK(BM_ClusterPerCone)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ClusterPerConeRefined)->Unit(benchmark::kMicrosecond);
+
+// The road's tilt needs a textured road (the direct fit refuses a smooth one): seed 5's.
+const Fixture& textured_fixture() {
+  static const Fixture f = [] {
+    Fixture x;
+    sim::SimulatorOptions o;
+    o.seed = 5;
+    o.frames = 20;
+    x.sim = std::make_unique<sim::Simulator>(core::default_rig(), o);
+    x.frame = x.sim->frame(12);
+    for (const auto& c : x.frame.cameras) {
+      if (c.camera == "stereo_left") x.left = &c;
+      if (c.camera == "stereo_right") x.right = &c;
+    }
+    x.disparity = *stereo::DisparityEstimator().compute(x.left->image, x.right->image);
+    return x;
+  }();
+  return f;
+}
+
+// 0: SGM's plane; 1: SGM's plane, then the direct fit from it; 2: the direct fit alone from the
+// body's true tilt (as the pipeline runs it, from the tilt tracked so far).
+void ground(benchmark::State& state, int mode) {
+  const Fixture& f = textured_fixture();
+  const stereo::StereoRectifier rect(f.sim->rig());
+  const stereo::GroundPlaneEstimator est(rect.rectified_camera(), rect.baseline_m(),
+                                         rect.T_vehicle_rectified());
+  std::vector<core::Box> boxes;
+  for (const auto& l : f.left->labels.cones) boxes.push_back(l.box);
+  const core::Vec3 rpy = core::rpy_from_rotation(f.frame.vehicle.T_world_vehicle.linear());
+  const core::Vec2 tracked(rpy(1), rpy(0));
+  bool refined = false;
+  for (auto _ : state) {
+    const auto g = mode == 0   ? est.estimate(f.disparity, boxes)
+                   : mode == 1 ? est.estimate(f.left->image, f.right->image, f.disparity, boxes)
+                               : est.refine(f.left->image, f.right->image, tracked, boxes);
+    refined = g.ok() && g->refined;
+    benchmark::DoNotOptimize(g);
+  }
+  state.counters["refined"] = refined ? 1 : 0;
+}
+void BM_GroundPlaneFromDisparity(benchmark::State& s) { ground(s, 0); }
+void BM_GroundPlaneFromDisparityRefined(benchmark::State& s) { ground(s, 1); }
+void BM_GroundPlaneDirectFit(benchmark::State& s) { ground(s, 2); }
+BENCHMARK(BM_GroundPlaneFromDisparity)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GroundPlaneFromDisparityRefined)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GroundPlaneDirectFit)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

@@ -52,6 +52,7 @@ mono:
     max_fit_range_m: 25
     tilt_walk_deg_per_sqrt_s: 1.5
     prior_gate_chi2: 9.21
+  stereo_ground: true
 stereo:
   enabled: true
   max_range_m: 30
@@ -81,6 +82,19 @@ stereo:
     hue_sigma_deg: 15
     box_centre_sigma: 0.2
     refine_disparity: true
+  ground:
+    min_range_m: 4
+    max_range_m: 20
+    stride_px: 2
+    disparity_sigma_px: 0.3
+    gate_sigma: 3
+    max_tilt_deg: 5
+    refine_photometric: true
+    photometric_blur_px: 1
+    max_refine_step_deg: 2
+    min_texture_ratio: 8
+    refined_pitch_floor_deg: 0.05
+    refined_roll_floor_deg: 0.2
 merge:
   gate_m: 0.8
   min_sigma_m: 0.03

@@ -233,12 +233,15 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                                         static_cast<std::uint64_t>(l.cone_id)));
         stereo_boxes.push_back(to_rectified(jitter_box(l.box, o.box_jitter, rng)));
       }
-      if (disparity->ok() && o.stereo_ground) {
-        const auto g = stereo_ground.estimate(l_img, r_img, disparity->value(), stereo_boxes);
+      if (o.stereo_ground && o.ground_fit) {
+        // As the pipeline does it: the direct fit from the tilt tracked so far, without
+        // waiting for the disparity (SGM's own plane drifts by up to a degree on weak texture
+        // and is not used).
+        const core::TimeNs stamp = frame->stereo_stamp_ns;
+        const Vec2 start = o.ground_tracking ? tracker.prior(stamp).pitch_roll : Vec2::Zero();
+        const auto g = stereo_ground.refine(l_img, r_img, start, stereo_boxes);
         if (g.ok()) {
-          // Only the direct fit's tilt is sure enough to lean on: SGM's plane alone drifts
-          // by up to a degree on weak texture.
-          if (g->refined) ground_seen = *g;
+          ground_seen = *g;
           StereoGroundRecord rec;
           rec.frame = frame->index;
           rec.points = g->points;
@@ -502,9 +505,11 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   stereo["effective_disparity_error_px"] = r.stereo_effective_disparity_error_px;
   stereo["without_bias_correction"] = pipeline_json(r.stereo_without_bias_correction);
   if (!r.stereo_ground_frames.empty() || r.stereo_ground_failed > 0) {
+    // Separately for the direct fit's frames (what the mono fit leans on) and for those where
+    // only SGM's plane was had (a road without texture; not used).
     nlohmann::json gf = nlohmann::json::array();
-    double sp = 0, sr = 0;
-    int nt = 0;
+    double se[2][2] = {{0, 0}, {0, 0}};
+    int nt[2] = {0, 0}, refined = 0;
     for (const StereoGroundRecord& g : r.stereo_ground_frames) {
       nlohmann::json f = {{"frame", g.frame},
                           {"points", g.points},
@@ -514,22 +519,29 @@ nlohmann::json to_json(const DepthEvalReport& r) {
                           {"roll_deg", g.roll_deg},
                           {"sigma_pitch_deg", g.sigma_pitch_deg},
                           {"sigma_roll_deg", g.sigma_roll_deg}};
+      refined += g.refined ? 1 : 0;
       if (g.has_truth) {
         f["true_pitch_deg"] = g.true_pitch_deg;
         f["true_roll_deg"] = g.true_roll_deg;
-        sp += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
-        sr += std::pow(g.roll_deg - g.true_roll_deg, 2);
-        ++nt;
+        const int k = g.refined ? 0 : 1;
+        se[k][0] += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+        se[k][1] += std::pow(g.roll_deg - g.true_roll_deg, 2);
+        ++nt[k];
       }
       gf.push_back(f);
     }
     stereo["ground"] = {{"frames_estimated", r.stereo_ground_frames.size()},
+                        {"frames_refined", refined},
                         {"frames_failed", r.stereo_ground_failed},
                         {"failure_examples", r.stereo_ground_failure_examples},
                         {"frames", gf}};
-    if (nt > 0) {
-      stereo["ground"]["rms_pitch_error_deg"] = std::sqrt(sp / nt);
-      stereo["ground"]["rms_roll_error_deg"] = std::sqrt(sr / nt);
+    if (nt[0] > 0) {
+      stereo["ground"]["refined_rms_pitch_error_deg"] = std::sqrt(se[0][0] / nt[0]);
+      stereo["ground"]["refined_rms_roll_error_deg"] = std::sqrt(se[0][1] / nt[0]);
+    }
+    if (nt[1] > 0) {
+      stereo["ground"]["disparity_plane_rms_pitch_error_deg"] = std::sqrt(se[1][0] / nt[1]);
+      stereo["ground"]["disparity_plane_rms_roll_error_deg"] = std::sqrt(se[1][1] / nt[1]);
     }
   }
   return {{"frames", r.frames}, {"mono", mono}, {"stereo", stereo}};

@@ -69,6 +69,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.ground.max_fit_range_m", o.mono.ground.max_fit_range_m);
   f("mono.ground.tilt_walk_deg_per_sqrt_s", o.mono.ground.tilt_walk_deg_per_sqrt_s);
   f("mono.ground.prior_gate_chi2", o.mono.ground.prior_gate_chi2);
+  f("mono.stereo_ground", o.mono.stereo_ground);
   f("stereo.enabled", o.stereo.enabled);
   f("stereo.max_range_m", o.stereo.max_range_m);
   f("stereo.min_box_height_px", o.stereo.min_box_height_px);
@@ -95,6 +96,18 @@ void for_each_field(Options& o, Visitor&& f) {
   f("stereo.cluster.hue_sigma_deg", o.stereo.cluster.hue_sigma_deg);
   f("stereo.cluster.box_centre_sigma", o.stereo.cluster.box_centre_sigma);
   f("stereo.cluster.refine_disparity", o.stereo.cluster.refine_disparity);
+  f("stereo.ground.min_range_m", o.stereo.ground.min_range_m);
+  f("stereo.ground.max_range_m", o.stereo.ground.max_range_m);
+  f("stereo.ground.stride_px", o.stereo.ground.stride_px);
+  f("stereo.ground.disparity_sigma_px", o.stereo.ground.disparity_sigma_px);
+  f("stereo.ground.gate_sigma", o.stereo.ground.gate_sigma);
+  f("stereo.ground.max_tilt_deg", o.stereo.ground.max_tilt_deg);
+  f("stereo.ground.refine_photometric", o.stereo.ground.refine_photometric);
+  f("stereo.ground.photometric_blur_px", o.stereo.ground.photometric_blur_px);
+  f("stereo.ground.max_refine_step_deg", o.stereo.ground.max_refine_step_deg);
+  f("stereo.ground.min_texture_ratio", o.stereo.ground.min_texture_ratio);
+  f("stereo.ground.refined_pitch_floor_deg", o.stereo.ground.refined_pitch_floor_deg);
+  f("stereo.ground.refined_roll_floor_deg", o.stereo.ground.refined_roll_floor_deg);
   f("merge.gate_m", o.merge.gate_m);
   f("merge.min_sigma_m", o.merge.min_sigma_m);
   f("output.csv", o.output.csv);
@@ -239,6 +252,7 @@ std::string MonoPipelineOptions::validate() const {
 std::string StereoPipelineOptions::validate() const {
   if (std::string why = disparity.validate(); !why.empty()) return "stereo.disparity." + why;
   if (std::string why = cluster.validate(); !why.empty()) return "stereo.cluster." + why;
+  if (std::string why = ground.validate(); !why.empty()) return "stereo.ground." + why;
   if (!(max_range_m > 0)) return "stereo.max_range_m: must be positive";
   if (!(min_box_height_px >= 0)) return "stereo.min_box_height_px: must not be negative";
   return "";

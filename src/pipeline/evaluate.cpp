@@ -327,6 +327,7 @@ nlohmann::json timing_json(const std::vector<StageTiming>& timings) {
     stages["pnp"].push_back(t.pnp);
     stages["disparity"].push_back(t.disparity);
     stages["cluster"].push_back(t.cluster);
+    stages["ground"].push_back(t.ground);
     stages["merge"].push_back(t.merge);
     total.push_back(t.total);
   }

@@ -153,6 +153,7 @@ nlohmann::json frame_to_json(const FrameResult& f) {
         {"pnp", t.pnp},
         {"disparity", t.disparity},
         {"cluster", t.cluster},
+        {"ground", t.ground},
         {"merge", t.merge},
         {"total", t.total}}},
       {"warnings", f.warnings}};
@@ -160,7 +161,8 @@ nlohmann::json frame_to_json(const FrameResult& f) {
   if (f.ground_cones > 0)
     out["ground"] = {{"cones", f.ground_cones},
                      {"pitch_deg", f.ground_pitch_rad * 180 / M_PI},
-                     {"roll_deg", f.ground_roll_rad * 180 / M_PI}};
+                     {"roll_deg", f.ground_roll_rad * 180 / M_PI},
+                     {"from_stereo", f.ground_from_stereo}};
   return out;
 }
 

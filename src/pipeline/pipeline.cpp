@@ -69,6 +69,7 @@ struct Pipeline::Impl {
   std::unique_ptr<stereo::StereoRectifier> rectifier;
   std::unique_ptr<stereo::DisparityEstimator> sgm;
   std::unique_ptr<stereo::ConeClusterLocalizer> cluster;
+  std::unique_ptr<stereo::GroundPlaneEstimator> stereo_ground;
 
   void plan_views();
   StereoOutput run_stereo(const cv::Mat& left, const cv::Mat& right,
@@ -188,6 +189,10 @@ Pipeline::Pipeline(const core::Rig& rig, const PipelineOptions& options, Pipelin
     m.cluster = std::make_unique<stereo::ConeClusterLocalizer>(
         m.rectifier->rectified_camera(), m.rectifier->baseline_m(),
         m.rectifier->T_vehicle_rectified(), options.stereo.cluster);
+    if (options.mono.enabled && options.mono.ground_fit && options.mono.stereo_ground)
+      m.stereo_ground = std::make_unique<stereo::GroundPlaneEstimator>(
+          m.rectifier->rectified_camera(), m.rectifier->baseline_m(),
+          m.rectifier->T_vehicle_rectified(), options.stereo.ground);
   }
 
   m.mono_on = options.mono.enabled && !rig.mono.empty();
@@ -356,6 +361,20 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
   const std::vector<detect::Detection> mono_dets = detections_of(mono_slot, "mono");
   r.mono_detections = static_cast<int>(mono_dets.size());
 
+  // The road's tilt from the stereo pair, for the mono ground fit: the direct fit from the
+  // tracked tilt runs here, beside the disparity on the other core, not after it (waiting for
+  // the disparity added its 5-8 ms to the frame's latency).
+  std::optional<stereo::GroundPlaneEstimate> stereo_ground_seen;
+  if (m.stereo_ground && stereo_ok && mono_image != nullptr && !mono_dets.empty()) {
+    const auto t_ground = Clock::now();
+    std::vector<core::Box> boxes;
+    for (const detect::Detection& d : stereo_dets) boxes.push_back(m.stereo_view.to_source(d.box));
+    const auto g = m.stereo_ground->refine(
+        left, right, m.ground_tracker->prior(frame.stereo_stamp_ns).pitch_roll, boxes);
+    if (g.ok()) stereo_ground_seen = *g;
+    r.timing.ground = ms_since(t_ground);
+  }
+
   // Mono: keypoints on the full-resolution image, then PnP.
   if (mono_image != nullptr && !mono_dets.empty()) {
     std::vector<core::Box> boxes;
@@ -407,9 +426,14 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
       estimates.push_back(*est);
     }
     if (m.ground && !estimates.empty()) {
-      const auto fit =
-          m.ground->fit(observations, estimates, m.ground_tracker->prior(frame.stereo_stamp_ns));
+      mono::GroundPrior prior = m.ground_tracker->prior(frame.stereo_stamp_ns);
+      if (stereo_ground_seen)
+        prior = mono::fuse_tilt(
+            prior, core::Vec2(stereo_ground_seen->pitch_rad, stereo_ground_seen->roll_rad),
+            stereo_ground_seen->covariance, m.ground->options());
+      const auto fit = m.ground->fit(observations, estimates, prior);
       if (fit.ok()) {
+        r.ground_from_stereo = stereo_ground_seen.has_value();
         m.ground_tracker->update(*fit, frame.stereo_stamp_ns);
         estimates = fit->cones;
         r.ground_pitch_rad = fit->pitch_rad;

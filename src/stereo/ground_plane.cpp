@@ -34,8 +34,8 @@ struct GroundPoint {
   double range_m;  // Z, along the optical axis
 };
 
-// One pixel of the direct fit: its column and row, normalised coordinates (x, y, 1) and its
-// grey value in the left image.
+// One pixel of the direct fit: its column and row in its pyramid level's image, the
+// normalised coordinates (x, y, 1) of its centre and its grey value in the left image.
 struct FitPixel {
   int u, v;
   Vec3 x;
@@ -56,7 +56,8 @@ struct DirectFit {
 // 1.345 robust sigmas of the residual.
 template <typename Coeffs>
 DirectFit direct_fit(const cv::Mat& R, const cv::Mat& R_dx, const std::vector<FitPixel>& px,
-                     const Coeffs& coeffs, Eigen::Vector3d q, int iterations, int min_pixels) {
+                     const Coeffs& coeffs, Eigen::Vector3d q, int iterations, int min_pixels,
+                     double inv_scale) {
   constexpr double kH = 1e-6;
   auto sample = [](const cv::Mat& img, double x, int y) {
     const int x0 = static_cast<int>(std::floor(x));
@@ -78,14 +79,14 @@ DirectFit direct_fit(const cv::Mat& R, const cv::Mat& R_dx, const std::vector<Fi
     f.sse_w = f.wsum = 0;
     f.used = 0;
     for (const FitPixel& p : px) {
-      const double xr = p.u - a.dot(p.x);
+      const double xr = p.u - inv_scale * a.dot(p.x);
       if (!(xr >= 0 && xr + 1 < R.cols)) continue;
       const double r = p.l - sample(R, xr, p.v) - q(2);
       res.push_back(std::abs(r));
       const double w =
           (scale > 0 && std::abs(r) > 1.345 * scale) ? 1.345 * scale / std::abs(r) : 1.0;
       const double gx = sample(R_dx, xr, p.v);
-      const Eigen::Vector3d J(gx * a_p.dot(p.x), gx * a_r.dot(p.x), -1.0);
+      const Eigen::Vector3d J(gx * inv_scale * a_p.dot(p.x), gx * inv_scale * a_r.dot(p.x), -1.0);
       f.H += w * J * J.transpose();
       g += w * J * r;
       f.sse_w += w * r * r;
@@ -101,7 +102,7 @@ DirectFit direct_fit(const cv::Mat& R, const cv::Mat& R_dx, const std::vector<Fi
     const Eigen::Vector3d step = -ldlt.solve(g);
     if (!step.allFinite()) return f;
     q += step;
-    if (it > 0 && step.head<2>().norm() < 1e-7) break;
+    if (it > 0 && step.head<2>().norm() < 1e-6) break;
   }
   f.q = q;
   f.ok = q.allFinite();
@@ -284,11 +285,29 @@ core::Result<GroundPlaneEstimate> GroundPlaneEstimator::estimate(
     const std::vector<core::Box>& exclude) const {
   auto first = estimate(disparity, exclude);
   if (!first.ok() || !options_.refine_photometric) return first;
-  GroundPlaneEstimate out = *first;
+  auto refined = refine(left, right, Vec2(first->pitch_rad, first->roll_rad), exclude, disparity);
+  if (!refined.ok()) return first;
+  GroundPlaneEstimate out = *refined;
+  out.points = first->points;
+  out.rms_m = first->rms_m;
+  return out;
+}
+
+core::Result<GroundPlaneEstimate> GroundPlaneEstimator::refine(
+    const cv::Mat& left, const cv::Mat& right, const Vec2& start_pitch_roll,
+    const std::vector<core::Box>& exclude, const cv::Mat& disparity) const {
   const auto& k = camera_.intrinsics();
   if (left.empty() || right.empty() || left.size() != right.size() || left.cols != k.width ||
       left.rows != k.height || left.depth() != CV_8U || right.type() != left.type())
-    return out;
+    return core::fail("stereo ground: the images must be two 8-bit " + std::to_string(k.width) +
+                      "x" + std::to_string(k.height) + " images of one type");
+  const bool with_disparity = !disparity.empty();
+  if (with_disparity && (disparity.type() != CV_32FC1 || disparity.size() != left.size()))
+    return core::fail("stereo ground: the disparity map must be CV_32FC1 of the images' size");
+  if (!start_pitch_roll.allFinite()) return core::fail("stereo ground: the start is not finite");
+  GroundPlaneEstimate out;
+  out.pitch_rad = start_pitch_roll(0);
+  out.roll_rad = start_pitch_roll(1);
 
   // The plane's disparity is affine in the normalised pixel (x, y, 1): with the ground
   // n . P = 0 in the vehicle frame, P = c + R_vc X, m = R_vc^T n, 1 / Z = m . (x, y, 1) /
@@ -301,8 +320,14 @@ core::Result<GroundPlaneEstimate> GroundPlaneEstimator::estimate(
     return fb * (Rvc.transpose() * n) / (-n.dot(c));
   };
 
-  // The ground's pixels: in range on the SGM plane, outside the boxes, and not where SGM sees
-  // something clearly nearer than the plane (an object standing on it).
+  // Coarse to fine on an image pyramid (scales 4, 2, 1): the SGM plane can be a degree off in
+  // roll (1 px of disparity at the image side 10 m ahead), which the coarse levels reach; the
+  // finest decides. Each level is band-passed (a difference of Gaussians): the fine blur
+  // averages noise, subtracting the coarse one removes what is fixed to the image rather than
+  // to the road — vignetting and the sky's shading, which on a weakly textured road pulled the
+  // fit towards zero disparity (0.4-0.6 degrees of pitch, seed 55). Per pixel the cost is the
+  // same at every level: all 125 000 road pixels at full resolution at every level took 150 ms
+  // a frame; the pyramid with every other pixel each way, a few ms (stereo_benchmark).
   cv::Mat grey_l, grey_r;
   auto to_grey = [](const cv::Mat& img, cv::Mat& g) {
     if (img.channels() == 3)
@@ -313,79 +338,124 @@ core::Result<GroundPlaneEstimate> GroundPlaneEstimator::estimate(
   };
   to_grey(left, grey_l);
   to_grey(right, grey_r);
-  std::vector<FitPixel> px;
+  struct Level {
+    int scale, stride;
+    cv::Mat L, R, R_dx;
+  };
+  std::vector<Level> levels;
   {
-    const Vec3 a = coeffs(out.pitch_rad, out.roll_rad);
-    std::vector<std::uint8_t> masked(static_cast<std::size_t>(k.width));
-    for (int v = 0; v < k.height; ++v) {
-      std::fill(masked.begin(), masked.end(), 0);
-      for (const core::Box& b : exclude) {
-        if (v < b.y_min || v > b.y_max) continue;
-        const int u0 = std::max(0, static_cast<int>(std::floor(b.x_min)));
-        const int u1 = std::min(k.width - 1, static_cast<int>(std::ceil(b.x_max)));
-        for (int u = u0; u <= u1; ++u) masked[static_cast<std::size_t>(u)] = 1;
-      }
-      const float* drow = disparity.ptr<float>(v);
-      for (int u = 0; u < k.width; ++u) {
-        if (masked[static_cast<std::size_t>(u)]) continue;
-        const Vec3 x((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
-        const double d = a.dot(x);
+    // Grey pyramids (pyrDown: 5-tap Gaussian, then every other pixel), each level blurred a
+    // little and minus a coarse blur that comes from the next level up (blurred there and
+    // resized: the same low-pass at a quarter of the cost of blurring the full image).
+    std::vector<cv::Mat> pl{grey_l}, pr{grey_r};
+    for (int i = 0; i < 4; ++i) {
+      cv::Mat l2, r2;
+      cv::pyrDown(pl.back(), l2);
+      cv::pyrDown(pr.back(), r2);
+      pl.push_back(l2);
+      pr.push_back(r2);
+    }
+    // Levels at 1/2, 1/4 and 1/8 of the resolution: the road's texture that matters is coarser
+    // than a pixel, and the full-resolution level cost 10 ms more for no gain in the tilt.
+    for (int i = 1; i < 4; ++i) {
+      const int scale = 1 << i;
+      Level lv{scale, i == 1 ? 2 : 1, {}, {}, {}};
+      auto band = [&](const std::vector<cv::Mat>& pyr) {
+        cv::Mat fine, coarse;
+        const double blur = i == 1 ? options_.photometric_blur_px : 1.0;
+        if (blur > 0)
+          cv::GaussianBlur(pyr[i], fine, cv::Size(0, 0), blur);
+        else
+          fine = pyr[i].clone();
+        // ~10 px of this level's pixels: the next level's 5 px.
+        cv::GaussianBlur(pyr[i + 1], coarse, cv::Size(0, 0), 5.0);
+        cv::resize(coarse, coarse, pyr[i].size(), 0, 0, cv::INTER_LINEAR);
+        return cv::Mat(fine - coarse);
+      };
+      lv.L = band(pl);
+      lv.R = band(pr);
+      cv::Sobel(lv.R, lv.R_dx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+      levels.push_back(std::move(lv));
+    }
+  }
+
+  // The ground's pixels of a level: in range on the SGM plane, outside the boxes, and not where
+  // SGM sees something clearly nearer than the plane (an object standing on it).
+  const Vec3 a0 = coeffs(out.pitch_rad, out.roll_rad);
+  cv::Mat boxed(k.height, k.width, CV_8UC1, cv::Scalar(0));
+  for (const core::Box& b : exclude) {
+    const int u0 = std::max(0, static_cast<int>(std::floor(b.x_min)));
+    const int v0 = std::max(0, static_cast<int>(std::floor(b.y_min)));
+    const int u1 = std::min(k.width - 1, static_cast<int>(std::ceil(b.x_max)));
+    const int v1 = std::min(k.height - 1, static_cast<int>(std::ceil(b.y_max)));
+    if (u1 >= u0 && v1 >= v0) boxed(cv::Rect(u0, v0, u1 - u0 + 1, v1 - v0 + 1)).setTo(1);
+  }
+  auto road_pixels = [&](const Level& lv) {
+    std::vector<FitPixel> px;
+    const int s = lv.scale;
+    for (int vs = 0; vs < lv.L.rows; vs += lv.stride) {
+      const int v = std::min(k.height - 1, s * vs + (s - 1) / 2);
+      const float* drow = with_disparity ? disparity.ptr<float>(v) : nullptr;
+      const float* lrow = lv.L.ptr<float>(vs);
+      for (int us = 0; us < lv.L.cols; us += lv.stride) {
+        const int u = std::min(k.width - 1, s * us + (s - 1) / 2);
+        const Vec3 x((s * us + 0.5 * (s - 1) - k.cx) / k.fx, (s * vs + 0.5 * (s - 1) - k.cy) / k.fy,
+                     1.0);
+        const double d = a0.dot(x);
         if (!(d > 0)) continue;
         const Vec3 p = c + (fb / d) * (Rvc * x);
         if (p.x() < options_.min_range_m || p.x() > options_.max_range_m) continue;
-        if (drow[u] >= 0.5 && drow[u] > d + 3.0) continue;
-        px.push_back({u, v, x, 0.0f});
+        if (drow != nullptr && drow[u] >= 0.5 && drow[u] > d + 3.0) continue;
+        if (us - d / s - 2 < 0) continue;
+        if (boxed.at<std::uint8_t>(v, u)) continue;
+        px.push_back({us, vs, x, lrow[us]});
       }
     }
-  }
-  if (static_cast<int>(px.size()) < options_.min_points) return out;
+    return px;
+  };
 
-  // Coarse to fine: the SGM plane can be a degree off in roll (1 px of disparity at the image
-  // side 10 m ahead); heavy blur first widens the fit's reach, the finest level decides.
   Eigen::Vector3d q(out.pitch_rad, out.roll_rad, 0.0);
   DirectFit fit;
   double texture_rms = 0;
-  for (const double blur : {4 * options_.photometric_blur_px, 2 * options_.photometric_blur_px,
-                            options_.photometric_blur_px}) {
-    // Band-pass (a difference of Gaussians): the fine blur averages noise, subtracting the
-    // coarse one removes what is fixed to the image rather than to the road — vignetting and
-    // the sky's shading, which on a weakly textured road pulled the fit towards zero
-    // disparity (0.4-0.6 degrees of pitch, seed 55).
-    auto band = [&](const cv::Mat& g) {
-      cv::Mat fine = g.clone(), coarse;
-      if (blur > 0) cv::GaussianBlur(g, fine, cv::Size(0, 0), blur);
-      cv::GaussianBlur(g, coarse, cv::Size(0, 0), std::max(6.0, 4 * blur));
-      return cv::Mat(fine - coarse);
-    };
-    const cv::Mat L = band(grey_l), R = band(grey_r);
-    cv::Mat R_dx;
-    cv::Sobel(R, R_dx, CV_32F, 1, 0, 3, 1.0 / 8.0);
+  int stride = 1;
+  for (int li = static_cast<int>(levels.size()) - 1; li >= 0; --li) {
+    const Level& lv = levels[static_cast<std::size_t>(li)];
+    const std::vector<FitPixel> px = road_pixels(lv);
+    const bool finest = li == 0;
+    if (static_cast<int>(px.size()) < (finest ? options_.min_points : 50))
+      return core::fail("stereo ground: " + std::to_string(px.size()) +
+                        " road pixels in range, too few for the direct fit");
     double texture = 0;
-    for (FitPixel& p : px) {
-      p.l = L.at<float>(p.v, p.u);
-      texture += double(p.l) * p.l;
-    }
+    for (const FitPixel& p : px) texture += double(p.l) * p.l;
     texture_rms = std::sqrt(texture / px.size());
-    fit = direct_fit(R, R_dx, px, coeffs, q, 10, options_.min_points);
-    if (!fit.ok) return out;
+    stride = lv.stride;
+    fit = direct_fit(lv.R, lv.R_dx, px, coeffs, q, 5, finest ? options_.min_points : 50,
+                     1.0 / lv.scale);
+    if (!fit.ok) return core::fail("stereo ground: the direct fit did not converge");
     q = fit.q;
   }
   const double residual_rms = std::sqrt(fit.sse_w / std::max(1.0, fit.wsum));
   // Too little texture: the fit then leans on what is not the road's (shading, the blur of
   // the noise) and is surer than it is right (seeds 2 and 55: texture 1-2 grey levels against
   // 0.4 of residual, pitch off by 0.1-0.5 degrees at a sigma of 0.05).
-  if (texture_rms < options_.min_texture_ratio * residual_rms) return out;
+  if (texture_rms < options_.min_texture_ratio * residual_rms)
+    return core::fail("stereo ground: too little texture on the road (" +
+                      std::to_string(texture_rms) + " grey levels against a residual of " +
+                      std::to_string(residual_rms) + ")");
   if (std::abs(q(0) - out.pitch_rad) > options_.max_refine_step_deg * kDeg ||
       std::abs(q(1) - out.roll_rad) > options_.max_refine_step_deg * kDeg ||
       std::abs(q(0)) > options_.max_tilt_deg * kDeg ||
       std::abs(q(1)) > options_.max_tilt_deg * kDeg)
-    return out;
+    return core::fail("stereo ground: the direct fit ended more than " +
+                      std::to_string(options_.max_refine_step_deg) +
+                      " degrees from its start or beyond max_tilt_deg");
   // Covariance: the residual variance (Huber-weighted) times the inverse information, times
-  // the number of pixels a blur of sigma s makes one independent noise sample of (4 pi s^2,
-  // at least 1), plus the floor for what that leaves out (texture, aliasing, the lens).
+  // the number of fitted pixels a blur of sigma s makes one independent noise sample of
+  // (4 pi s^2 over the stride squared, at least 1), plus the floor for what that leaves out
+  // (texture, aliasing, the lens).
   const double s2 = fit.sse_w / std::max(1.0, fit.wsum - 3);
-  const double blur_pixels =
-      std::max(1.0, 4 * M_PI * options_.photometric_blur_px * options_.photometric_blur_px);
+  const double blur_pixels = std::max(1.0, 4 * M_PI * options_.photometric_blur_px *
+                                               options_.photometric_blur_px / (stride * stride));
   const Eigen::Matrix3d C = fit.H.inverse() * s2 * blur_pixels;
   out.pitch_rad = q(0);
   out.roll_rad = q(1);

@@ -673,7 +673,8 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_EQ(p.mono_view().binning, 2);
   EXPECT_EQ(p.mono_view().height, p.stereo_view().height);  // one batch
 
-  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0, ground_frames = 0;
+  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0, ground_frames = 0,
+      stereo_ground_frames = 0;
   for (int i = 0; i < so.frames; ++i) {
     current = io::frame_record_from_sim(sim.frame(i), rig);
     const auto r = p.process(current);
@@ -695,6 +696,13 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
       EXPECT_NEAR(r->ground_roll_rad, rpy(0), 0.3 * M_PI / 180);
       ++ground_frames;
       EXPECT_TRUE(frame_to_json(*r).contains("ground"));
+      // With the road's tilt from the stereo pair (a textured road) the pitch is pinned far
+      // tighter than 1 px of assumed keypoint noise on a few cones allows.
+      if (r->ground_from_stereo) {
+        ++stereo_ground_frames;
+        EXPECT_NEAR(r->ground_pitch_rad, rpy(1), 0.1 * M_PI / 180);
+        EXPECT_TRUE(frame_to_json(*r)["ground"]["from_stereo"].get<bool>());
+      }
     } else if (r->ground_cones == 0) {
       EXPECT_FALSE(frame_to_json(*r).contains("ground"));
     }
@@ -736,6 +744,7 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_GT(p.time_statistics().mono_kept, 0);
   EXPECT_GT(mono_far, 0);  // the range rule was exercised
   EXPECT_GT(ground_frames, 0);
+  EXPECT_GT(stereo_ground_frames, 0);
 }
 
 TEST(Pipeline, WithoutAKeypointModelTheMonoPipelineIsOffAndSaysSo) {

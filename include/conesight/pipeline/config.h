@@ -14,6 +14,7 @@
 #include "conesight/mono/pnp.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
+#include "conesight/stereo/ground_plane.h"
 #include "conesight/sync/clock_sync.h"
 
 namespace conesight::pipeline {
@@ -78,6 +79,11 @@ struct MonoPipelineOptions {
   /// `ground.min_cones` cones, or a failed fit, each cone keeps its own solution.
   bool ground_fit = true;
   mono::GroundFitOptions ground;  ///< its keypoint_sigma_px is pnp.keypoint_sigma_px
+  /// Lean the ground fit on the tilt of the road the stereo pair sees (`stereo.ground`, where
+  /// the road has texture for its direct fit): on textured rendered roads it pins the pitch to
+  /// ~0.01 degrees against the cones' ~0.1 (docs/localization.md). The mono ground fit then
+  /// waits for the stereo thread's disparity.
+  bool stereo_ground = true;
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
   /// stereo everywhere and above 0.3 m mean error beyond 8 m with oracle keypoints
@@ -118,8 +124,9 @@ struct StereoPipelineOptions {
     return d;
   }();
   stereo::ClusterOptions cluster;
-  double max_range_m = 30.0;       ///< stereo landmarks beyond this are discarded, m
-  double min_box_height_px = 5.0;  ///< smaller boxes are not clustered, stereo-left pixels
+  stereo::GroundPlaneOptions ground;  ///< the road's tilt, for mono.stereo_ground
+  double max_range_m = 30.0;          ///< stereo landmarks beyond this are discarded, m
+  double min_box_height_px = 5.0;     ///< smaller boxes are not clustered, stereo-left pixels
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };

@@ -72,6 +72,7 @@ struct StageTiming {
   double pnp = 0;        ///< PnP of all mono cones, ms
   double disparity = 0;  ///< SGM disparity, ms
   double cluster = 0;    ///< stereo clustering of all boxes, ms
+  double ground = 0;     ///< the road's tilt from the stereo pair (stereo.ground), ms
   double merge = 0;      ///< merging, ms
   double total = 0;      ///< process() from the frame in hand to the landmarks out, ms
 };
@@ -91,6 +92,8 @@ struct FrameResult {
   /// there was no fit; the body's pitch and roll it found (rad, pitch > 0 nose down).
   int ground_cones = 0;
   double ground_pitch_rad = 0, ground_roll_rad = 0;
+  /// The stereo pair's road tilt went into that fit (mono.stereo_ground, a textured road).
+  bool ground_from_stereo = false;
   /// Why mono boxes gave no cone: "small" (below min_box_height_px), "keypoints" (keypoint
   /// stage failed), "pnp" (no pose), "reprojection" (above max_reprojection_px),
   /// "implausible" (tilted or below ground), "range" (beyond outside_stereo_max_range_m),

@@ -62,8 +62,9 @@ struct GroundPlaneOptions {
   /// levels blur 4 and 2 times as much): averages the sensor's noise.
   double photometric_blur_px = 1.0;
   /// The direct fit is dropped (the SGM plane stands) when it moves the tilt by more than
-  /// this from SGM's plane, degrees: it converged onto something else.
-  double max_refine_step_deg = 1.0;
+  /// this from its start (SGM's plane, or the caller's), degrees: it converged onto something
+  /// else.
+  double max_refine_step_deg = 2.0;
   /// The direct fit is kept only where the road has texture: the band-passed image's RMS at
   /// least this many times the fit's residual RMS (the noise). Rendered roads: 15-25 on
   /// textured asphalt, 2-5 on the smooth grey ones where the fit was off by 0.1-0.5 degrees.
@@ -110,6 +111,18 @@ class GroundPlaneEstimator {
   core::Result<GroundPlaneEstimate> estimate(const cv::Mat& left, const cv::Mat& right,
                                              const cv::Mat& disparity,
                                              const std::vector<core::Box>& exclude = {}) const;
+
+  /// The direct fit alone, from `start_pitch_roll` (rad; e.g. the tilt tracked from the last
+  /// frames), so that it need not wait for the disparity: it reaches about a degree. The
+  /// rectified images are 8-bit BGR or grey of the camera's size; `disparity`, when given,
+  /// also leaves out pixels that SGM sees clearly nearer than the plane. Fails with a message
+  /// for bad images, too few road pixels, too little texture on the road
+  /// (`min_texture_ratio`), no convergence, or an end more than `max_refine_step_deg` from the
+  /// start; `points` and `rms_m` are 0 (no SGM plane was fitted).
+  core::Result<GroundPlaneEstimate> refine(const cv::Mat& left, const cv::Mat& right,
+                                           const core::Vec2& start_pitch_roll,
+                                           const std::vector<core::Box>& exclude = {},
+                                           const cv::Mat& disparity = {}) const;
 
   const GroundPlaneOptions& options() const { return options_; }
 
