@@ -21,22 +21,25 @@ struct Fixture {
   cv::Mat disparity;
 };
 
+// One rendered frame of a simulated lap and its SGM disparity.
+Fixture make_fixture(std::uint64_t seed, int frame, double start_speed) {
+  Fixture x;
+  sim::SimulatorOptions o;
+  o.seed = seed;
+  o.frames = 20;
+  if (start_speed > 0) o.drive.start_speed = start_speed;
+  x.sim = std::make_unique<sim::Simulator>(core::default_rig(), o);
+  x.frame = x.sim->frame(frame);
+  for (const auto& c : x.frame.cameras) {
+    if (c.camera == "stereo_left") x.left = &c;
+    if (c.camera == "stereo_right") x.right = &c;
+  }
+  x.disparity = *stereo::DisparityEstimator().compute(x.left->image, x.right->image);
+  return x;
+}
+
 const Fixture& fixture() {
-  static const Fixture f = [] {
-    Fixture x;
-    sim::SimulatorOptions o;
-    o.seed = 3;
-    o.frames = 20;
-    o.drive.start_speed = 10;
-    x.sim = std::make_unique<sim::Simulator>(core::default_rig(), o);
-    x.frame = x.sim->frame(10);
-    for (const auto& c : x.frame.cameras) {
-      if (c.camera == "stereo_left") x.left = &c;
-      if (c.camera == "stereo_right") x.right = &c;
-    }
-    x.disparity = *stereo::DisparityEstimator().compute(x.left->image, x.right->image);
-    return x;
-  }();
+  static const Fixture f = make_fixture(3, 10, 10);
   return f;
 }
 
@@ -70,20 +73,7 @@ BENCHMARK(BM_ClusterPerConeRefined)->Unit(benchmark::kMicrosecond);
 
 // The road's tilt needs a textured road (the direct fit refuses a smooth one): seed 5's.
 const Fixture& textured_fixture() {
-  static const Fixture f = [] {
-    Fixture x;
-    sim::SimulatorOptions o;
-    o.seed = 5;
-    o.frames = 20;
-    x.sim = std::make_unique<sim::Simulator>(core::default_rig(), o);
-    x.frame = x.sim->frame(12);
-    for (const auto& c : x.frame.cameras) {
-      if (c.camera == "stereo_left") x.left = &c;
-      if (c.camera == "stereo_right") x.right = &c;
-    }
-    x.disparity = *stereo::DisparityEstimator().compute(x.left->image, x.right->image);
-    return x;
-  }();
+  static const Fixture f = make_fixture(5, 12, 0);
   return f;
 }
 
