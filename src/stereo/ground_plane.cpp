@@ -42,7 +42,7 @@ struct FitPixel {
   float l;
 };
 
-// The result of the direct fit at one blur level.
+// The result of the direct fit at one pyramid level.
 struct DirectFit {
   Eigen::Vector3d q;  // pitch, roll, brightness offset
   Eigen::Matrix3d H = Eigen::Matrix3d::Zero();

@@ -42,10 +42,11 @@ struct GroundPlaneOptions {
   int min_points = 300;  ///< fewer ground points than this: no estimate
   /// Added to the formal standard deviations of pitch and roll (in quadrature), degrees:
   /// neighbouring pixels' errors are correlated, so the formal covariance of thousands of
-  /// points is too small by far. SGM's plane alone: its drift on weak texture biased the tilt
-  /// by up to 0.16 degrees in pitch and 0.56 in roll on rendered frames (ground_plane_test);
-  /// after the direct fit (`refine_photometric`) by up to 0.01 and 0.04.
-  double disparity_sigma_floor_deg = 0.3;
+  /// points is too small by far. SGM's plane alone: its drift on weak texture put the tilt off
+  /// by up to 1.3 degrees in pitch and 1.5 in roll on rendered frames (seeds 2, 5, 77); after
+  /// the direct fit (`refine_photometric`) the rms error was 0.02-0.04 degrees in pitch and
+  /// 0.1-0.35 in roll on seven recordings (docs/localization.md).
+  double disparity_sigma_floor_deg = 1.0;
   double refined_pitch_floor_deg = 0.05;
   double refined_roll_floor_deg = 0.2;
   int max_iterations = 8;
@@ -58,8 +59,9 @@ struct GroundPlaneOptions {
   /// the simulator's true disparity), which biases the plane by tenths of a degree; the
   /// direct fit uses every pixel's gradient at once.
   bool refine_photometric = true;
-  /// Gaussian blur of both images for the direct fit's finest level, px (sigma; the coarser
-  /// levels blur 4 and 2 times as much): averages the sensor's noise.
+  /// Gaussian blur of both images at the direct fit's finest pyramid level (half the
+  /// resolution), in that level's pixels (sigma; the coarser levels blur 1): averages the
+  /// sensor's noise.
   double photometric_blur_px = 1.0;
   /// The direct fit is dropped (the SGM plane stands) when it moves the tilt by more than
   /// this from its start (SGM's plane, or the caller's), degrees: it converged onto something
