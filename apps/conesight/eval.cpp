@@ -26,7 +26,7 @@ struct DepthFlags {
   std::uint64_t seed = 1;
   bool no_ground_fit = false;
   bool no_ground_tracking = false;
-  bool no_stereo_ground = false;
+  bool stereo_ground = false;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
@@ -38,7 +38,7 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   o.seed = f.seed;
   o.ground_fit = !f.no_ground_fit;
   o.ground_tracking = !f.no_ground_tracking;
-  o.stereo_ground = !f.no_stereo_ground;
+  o.stereo_ground = f.stereo_ground;
   if (std::string e = o.validate(); !e.empty()) throw UserError("eval depth: " + e);
   return o;
 }
@@ -99,7 +99,7 @@ void run_depth(const DepthFlags& f) {
       int refined = 0;
       for (const auto& g : report.stereo_ground_frames) refined += g.refined ? 1 : 0;
       std::cerr << "  stereo ground (the road's tilt) in " << refined << " of " << report.frames
-                << " frames (the others: too little texture on the road, or no disparity); "
+                << " frames (the others: see stereo.ground.failure_examples in the JSON); "
                    "the fit without it: constant "
                 << ks << ", see \"without_stereo_ground\" in the JSON\n";
     }
@@ -157,9 +157,10 @@ void add_eval_command(CLI::App& app) {
   depth->add_flag("--no-ground-tracking", flags->no_ground_tracking,
                   "Fit each frame's ground from its own cones and the static prior, without the "
                   "tilt tracked from the frames before");
-  depth->add_flag("--no-stereo-ground", flags->no_stereo_ground,
-                  "Fit each frame's mono ground without the tilt of the ground the stereo pair "
-                  "sees in its disparity (the fit without it is reported beside anyway)");
+  depth->add_flag("--stereo-ground", flags->stereo_ground,
+                  "Lean each frame's mono ground fit on the tilt of the road the stereo pair "
+                  "sees (as mono.stereo_ground in the pipeline; the fit without it is reported "
+                  "beside as \"without_stereo_ground\"; docs/localization.md)");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

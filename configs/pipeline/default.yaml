@@ -52,7 +52,7 @@ mono:
     max_fit_range_m: 25
     tilt_walk_deg_per_sqrt_s: 1.5
     prior_gate_chi2: 9.21
-  stereo_ground: true
+  stereo_ground: false
 stereo:
   enabled: true
   max_range_m: 30

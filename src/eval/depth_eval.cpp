@@ -244,8 +244,6 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
           ground_seen = *g;
           StereoGroundRecord rec;
           rec.frame = frame->index;
-          rec.points = g->points;
-          rec.rms_m = g->rms_m;
           rec.refined = g->refined;
           rec.pitch_deg = g->pitch_rad * 180 / M_PI;
           rec.roll_deg = g->roll_rad * 180 / M_PI;
@@ -505,43 +503,34 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   stereo["effective_disparity_error_px"] = r.stereo_effective_disparity_error_px;
   stereo["without_bias_correction"] = pipeline_json(r.stereo_without_bias_correction);
   if (!r.stereo_ground_frames.empty() || r.stereo_ground_failed > 0) {
-    // Separately for the direct fit's frames (what the mono fit leans on) and for those where
-    // only SGM's plane was had (a road without texture; not used).
     nlohmann::json gf = nlohmann::json::array();
-    double se[2][2] = {{0, 0}, {0, 0}};
-    int nt[2] = {0, 0}, refined = 0;
+    double se_pitch = 0, se_roll = 0;
+    int n_truth = 0;
     for (const StereoGroundRecord& g : r.stereo_ground_frames) {
       nlohmann::json f = {{"frame", g.frame},
-                          {"points", g.points},
-                          {"rms_m", g.rms_m},
                           {"refined", g.refined},
                           {"pitch_deg", g.pitch_deg},
                           {"roll_deg", g.roll_deg},
                           {"sigma_pitch_deg", g.sigma_pitch_deg},
                           {"sigma_roll_deg", g.sigma_roll_deg}};
-      refined += g.refined ? 1 : 0;
       if (g.has_truth) {
         f["true_pitch_deg"] = g.true_pitch_deg;
         f["true_roll_deg"] = g.true_roll_deg;
-        const int k = g.refined ? 0 : 1;
-        se[k][0] += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
-        se[k][1] += std::pow(g.roll_deg - g.true_roll_deg, 2);
-        ++nt[k];
+        se_pitch += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+        se_roll += std::pow(g.roll_deg - g.true_roll_deg, 2);
+        ++n_truth;
       }
       gf.push_back(f);
     }
-    stereo["ground"] = {{"frames_estimated", r.stereo_ground_frames.size()},
-                        {"frames_refined", refined},
+    // Every recorded frame is the direct fit's (what the mono fit leans on); the others failed,
+    // most for too little texture on the road.
+    stereo["ground"] = {{"frames_refined", r.stereo_ground_frames.size()},
                         {"frames_failed", r.stereo_ground_failed},
                         {"failure_examples", r.stereo_ground_failure_examples},
                         {"frames", gf}};
-    if (nt[0] > 0) {
-      stereo["ground"]["refined_rms_pitch_error_deg"] = std::sqrt(se[0][0] / nt[0]);
-      stereo["ground"]["refined_rms_roll_error_deg"] = std::sqrt(se[0][1] / nt[0]);
-    }
-    if (nt[1] > 0) {
-      stereo["ground"]["disparity_plane_rms_pitch_error_deg"] = std::sqrt(se[1][0] / nt[1]);
-      stereo["ground"]["disparity_plane_rms_roll_error_deg"] = std::sqrt(se[1][1] / nt[1]);
+    if (n_truth > 0) {
+      stereo["ground"]["refined_rms_pitch_error_deg"] = std::sqrt(se_pitch / n_truth);
+      stereo["ground"]["refined_rms_roll_error_deg"] = std::sqrt(se_roll / n_truth);
     }
   }
   return {{"frames", r.frames}, {"mono", mono}, {"stereo", stereo}};

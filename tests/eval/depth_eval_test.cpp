@@ -143,6 +143,40 @@ TEST_F(OracleEval, LeaveOneOutRetryCutsTheErrorOfOutlierCones) {
   EXPECT_LT(with, 0.6 * without);
 }
 
+TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
+  const io::RecordingReader rec(dir_);
+  DepthEvalOptions on;
+  on.stereo_ground = true;
+  const DepthEvalReport r = evaluate_depth_oracle(rec, on);
+  // The direct fit pins the pitch to a few hundredths of a degree on a textured road (the
+  // frame's cones, 1 px noise, ~0.1-0.3 degree). On this recording (a launch: the pitch moves
+  // by 0.3 degrees a frame, a large object beside the road) two frames are 0.17 degrees off
+  // and the cones at 6-20 m come out worse than without it — why it is off by default; what
+  // must hold is the tilt's rms over the recording.
+  ASSERT_GE(r.stereo_ground_frames.size(), 5u) << "seed 4242's road: no stereo ground";
+  double se = 0;
+  for (const auto& g : r.stereo_ground_frames) {
+    ASSERT_TRUE(g.has_truth);
+    EXPECT_TRUE(g.refined);
+    se += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+  }
+  EXPECT_LT(std::sqrt(se / r.stereo_ground_frames.size()), 0.1);  // deg
+  ASSERT_EQ(r.mono_without_stereo_ground.cones.size(), r.mono.cones.size());
+  const nlohmann::json j = to_json(r);
+  EXPECT_TRUE(j["mono"].contains("without_stereo_ground"));
+  EXPECT_EQ(j["stereo"]["ground"]["frames_refined"].get<int>(),
+            static_cast<int>(r.stereo_ground_frames.size()));
+
+  // Off (the default): no stereo ground, and the mono figures are the fit without it.
+  const DepthEvalReport r_off = evaluate_depth_oracle(rec, DepthEvalOptions{});
+  EXPECT_TRUE(r_off.stereo_ground_frames.empty());
+  EXPECT_EQ(r_off.mono_without_stereo_ground.attempted, 0);
+  EXPECT_FALSE(to_json(r_off)["mono"].contains("without_stereo_ground"));
+  ASSERT_EQ(r_off.mono.cones.size(), r.mono_without_stereo_ground.cones.size());
+  for (std::size_t i = 0; i < r_off.mono.cones.size(); ++i)
+    EXPECT_NEAR(r_off.mono.cones[i].error_m, r.mono_without_stereo_ground.cones[i].error_m, 1e-9);
+}
+
 TEST_F(OracleEval, BadInput) {
   const io::RecordingReader rec(dir_);
   DepthEvalOptions o;

@@ -666,6 +666,7 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   };
   PipelineOptions o;
   o.time.clock.min_samples = 2;  // four frames only: translate from the second on
+  o.mono.stereo_ground = true;   // off by default; exercised here
   Pipeline p(rig, o, stages);
   pipe = &p;
   EXPECT_TRUE(p.mono_enabled());

@@ -46,10 +46,12 @@ struct DepthEvalOptions {
   /// Carry the ground's tilt from frame to frame (mono::GroundTracker), as the pipeline does.
   bool ground_tracking = true;
   mono::GroundFitOptions ground;
-  /// Sharpen each frame's ground-fit prior with the tilt of the ground the stereo pair sees
-  /// (stereo::GroundPlaneEstimator on the frame's disparity, the labelled boxes left out), as
-  /// the pipeline does; the fit without it is reported beside as "without_stereo_ground".
-  bool stereo_ground = true;
+  /// Sharpen each frame's ground-fit prior with the tilt of the road the stereo pair sees
+  /// (stereo::GroundPlaneEstimator::refine from the tracked tilt, the labelled boxes left out),
+  /// as the pipeline does with `mono.stereo_ground`; the fit without it is reported beside as
+  /// "without_stereo_ground". Off by default, as in the pipeline: it made the cones worse on one
+  /// recording (seed 4242, docs/localization.md).
+  bool stereo_ground = false;
   stereo::GroundPlaneOptions ground_plane;
   stereo::DisparityOptions disparity;
   stereo::ClusterOptions cluster;
@@ -95,9 +97,8 @@ struct GroundFitRecord {
 
 /// One frame's stereo ground (stereo::GroundPlaneEstimator) against the true body attitude.
 struct StereoGroundRecord {
-  int frame = 0, points = 0;
-  double rms_m = 0;
-  bool refined = false;  ///< the direct photometric fit was kept
+  int frame = 0;
+  bool refined = false;  ///< the direct photometric fit (always, as evaluated now)
   double pitch_deg = 0, roll_deg = 0;
   double sigma_pitch_deg = 0, sigma_roll_deg = 0;
   bool has_truth = false;

@@ -80,10 +80,11 @@ struct MonoPipelineOptions {
   bool ground_fit = true;
   mono::GroundFitOptions ground;  ///< its keypoint_sigma_px is pnp.keypoint_sigma_px
   /// Lean the ground fit on the tilt of the road the stereo pair sees (`stereo.ground`, where
-  /// the road has texture for its direct fit): on textured rendered roads it pins the pitch to
-  /// ~0.01 degrees against the cones' ~0.1 (docs/localization.md). The mono ground fit then
-  /// waits for the stereo thread's disparity.
-  bool stereo_ground = true;
+  /// the road has texture for its direct fit, run beside the disparity): on seven rendered
+  /// recordings it pinned the pitch to 0.02-0.06 degrees against the cones' 0.09-0.13 and
+  /// halved the mono error at 8-10 m; on an eighth (seed 4242, a launch beside a large object)
+  /// it made the cones worse, so it is off by default (docs/localization.md).
+  bool stereo_ground = false;
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
   /// stereo everywhere and above 0.3 m mean error beyond 8 m with oracle keypoints
