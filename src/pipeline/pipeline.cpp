@@ -365,7 +365,8 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
   // tracked tilt runs here, beside the disparity on the other core, not after it (waiting for
   // the disparity added its 5-8 ms to the frame's latency).
   std::optional<stereo::GroundPlaneEstimate> stereo_ground_seen;
-  if (m.stereo_ground && stereo_ok && mono_image != nullptr && !mono_dets.empty()) {
+  if (m.stereo_ground && m.ground_tracker && stereo_ok && mono_image != nullptr &&
+      !mono_dets.empty()) {
     const auto t_ground = Clock::now();
     std::vector<core::Box> boxes;
     for (const detect::Detection& d : stereo_dets) boxes.push_back(m.stereo_view.to_source(d.box));
