@@ -96,9 +96,8 @@ void run_depth(const DepthFlags& f) {
       const double ks =
           report.mono_focal_px * eval::max_error_slope(report.mono_without_stereo_ground.bins,
                                                        report.nondim_max_distance_m);
-      int refined = 0;
-      for (const auto& g : report.stereo_ground_frames) refined += g.refined ? 1 : 0;
-      std::cerr << "  stereo ground (the road's tilt) in " << refined << " of " << report.frames
+      std::cerr << "  stereo ground (the road's tilt) in " << report.stereo_ground_frames.size()
+                << " of " << report.frames
                 << " frames (the others: see stereo.ground.failure_examples in the JSON); "
                    "the fit without it: constant "
                 << ks << ", see \"without_stereo_ground\" in the JSON\n";

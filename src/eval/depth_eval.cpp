@@ -57,6 +57,23 @@ nlohmann::json pipeline_json(const PipelineReport& r) {
           {"failure_examples", r.failure_examples}};
 }
 
+// A frame's tilt as JSON, its squared errors summed into se (pitch, roll) and n.
+nlohmann::json tilt_json(const TiltRecord& g, double se[2], int& n) {
+  nlohmann::json f = {{"frame", g.frame},
+                      {"pitch_deg", g.pitch_deg},
+                      {"roll_deg", g.roll_deg},
+                      {"sigma_pitch_deg", g.sigma_pitch_deg},
+                      {"sigma_roll_deg", g.sigma_roll_deg}};
+  if (g.has_truth) {
+    f["true_pitch_deg"] = g.true_pitch_deg;
+    f["true_roll_deg"] = g.true_roll_deg;
+    se[0] += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
+    se[1] += std::pow(g.roll_deg - g.true_roll_deg, 2);
+    ++n;
+  }
+  return f;
+}
+
 double mean_error(const std::vector<ConeError>& cones, bool outliers_only) {
   double s = 0;
   int n = 0;
@@ -244,7 +261,6 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
           ground_seen = *g;
           StereoGroundRecord rec;
           rec.frame = frame->index;
-          rec.refined = g->refined;
           rec.pitch_deg = g->pitch_rad * 180 / M_PI;
           rec.roll_deg = g->roll_rad * 180 / M_PI;
           rec.sigma_pitch_deg = std::sqrt(g->covariance(0, 0)) * 180 / M_PI;
@@ -464,24 +480,13 @@ nlohmann::json to_json(const DepthEvalReport& r) {
         max_error_slope(r.mono_without_stereo_ground.bins, r.nondim_max_distance_m);
   }
   nlohmann::json frames = nlohmann::json::array();
-  double se_pitch = 0, se_roll = 0;
+  double se[2] = {0, 0};
   int n_truth = 0, rejected = 0;
   for (const GroundFitRecord& g : r.ground_fit_frames) {
     rejected += g.prior_rejected ? 1 : 0;
-    nlohmann::json f = {{"frame", g.frame},
-                        {"cones", g.cones},
-                        {"prior_rejected", g.prior_rejected},
-                        {"pitch_deg", g.pitch_deg},
-                        {"roll_deg", g.roll_deg},
-                        {"sigma_pitch_deg", g.sigma_pitch_deg},
-                        {"sigma_roll_deg", g.sigma_roll_deg}};
-    if (g.has_truth) {
-      f["true_pitch_deg"] = g.true_pitch_deg;
-      f["true_roll_deg"] = g.true_roll_deg;
-      se_pitch += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
-      se_roll += std::pow(g.roll_deg - g.true_roll_deg, 2);
-      ++n_truth;
-    }
+    nlohmann::json f = tilt_json(g, se, n_truth);
+    f["cones"] = g.cones;
+    f["prior_rejected"] = g.prior_rejected;
     frames.push_back(f);
   }
   mono["ground_fits"] = {{"frames_fitted", r.ground_fits},
@@ -489,8 +494,8 @@ nlohmann::json to_json(const DepthEvalReport& r) {
                          {"frames_prior_rejected", rejected},
                          {"frames", frames}};
   if (n_truth > 0) {
-    mono["ground_fits"]["rms_pitch_error_deg"] = std::sqrt(se_pitch / n_truth);
-    mono["ground_fits"]["rms_roll_error_deg"] = std::sqrt(se_roll / n_truth);
+    mono["ground_fits"]["rms_pitch_error_deg"] = std::sqrt(se[0] / n_truth);
+    mono["ground_fits"]["rms_roll_error_deg"] = std::sqrt(se[1] / n_truth);
   }
   // The retry is a per-cone mechanism: compare it on per-cone solutions; the final figure is
   // the ground fit's.
@@ -504,33 +509,19 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   stereo["without_bias_correction"] = pipeline_json(r.stereo_without_bias_correction);
   if (!r.stereo_ground_frames.empty() || r.stereo_ground_failed > 0) {
     nlohmann::json gf = nlohmann::json::array();
-    double se_pitch = 0, se_roll = 0;
-    int n_truth = 0;
-    for (const StereoGroundRecord& g : r.stereo_ground_frames) {
-      nlohmann::json f = {{"frame", g.frame},
-                          {"refined", g.refined},
-                          {"pitch_deg", g.pitch_deg},
-                          {"roll_deg", g.roll_deg},
-                          {"sigma_pitch_deg", g.sigma_pitch_deg},
-                          {"sigma_roll_deg", g.sigma_roll_deg}};
-      if (g.has_truth) {
-        f["true_pitch_deg"] = g.true_pitch_deg;
-        f["true_roll_deg"] = g.true_roll_deg;
-        se_pitch += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
-        se_roll += std::pow(g.roll_deg - g.true_roll_deg, 2);
-        ++n_truth;
-      }
-      gf.push_back(f);
-    }
+    double se_stereo[2] = {0, 0};
+    int n_stereo = 0;
+    for (const StereoGroundRecord& g : r.stereo_ground_frames)
+      gf.push_back(tilt_json(g, se_stereo, n_stereo));
     // Every recorded frame is the direct fit's (what the mono fit leans on); the others failed,
     // most for too little texture on the road.
     stereo["ground"] = {{"frames_refined", r.stereo_ground_frames.size()},
                         {"frames_failed", r.stereo_ground_failed},
                         {"failure_examples", r.stereo_ground_failure_examples},
                         {"frames", gf}};
-    if (n_truth > 0) {
-      stereo["ground"]["refined_rms_pitch_error_deg"] = std::sqrt(se_pitch / n_truth);
-      stereo["ground"]["refined_rms_roll_error_deg"] = std::sqrt(se_roll / n_truth);
+    if (n_stereo > 0) {
+      stereo["ground"]["refined_rms_pitch_error_deg"] = std::sqrt(se_stereo[0] / n_stereo);
+      stereo["ground"]["refined_rms_roll_error_deg"] = std::sqrt(se_stereo[1] / n_stereo);
     }
   }
   return {{"frames", r.frames}, {"mono", mono}, {"stereo", stereo}};

@@ -26,6 +26,19 @@ Vec3 ground_normal(double pitch, double roll) {
   return core::rotation_from_rpy(roll, pitch, 0).row(2).transpose();
 }
 
+// 1 where a pixel lies in one of the boxes (the frame's cones: not road).
+cv::Mat box_mask(int width, int height, const std::vector<core::Box>& boxes) {
+  cv::Mat mask(height, width, CV_8UC1, cv::Scalar(0));
+  for (const core::Box& b : boxes) {
+    const int u0 = std::max(0, static_cast<int>(std::floor(b.x_min)));
+    const int v0 = std::max(0, static_cast<int>(std::floor(b.y_min)));
+    const int u1 = std::min(width - 1, static_cast<int>(std::ceil(b.x_max)));
+    const int v1 = std::min(height - 1, static_cast<int>(std::ceil(b.y_max)));
+    if (u1 >= u0 && v1 >= v0) mask(cv::Rect(u0, v0, u1 - u0 + 1, v1 - v0 + 1)).setTo(1);
+  }
+  return mask;
+}
+
 // A pixel's ground point: p = c + Z ray, with the variance of its height over the plane from
 // the disparity's error along the ray.
 struct GroundPoint {
@@ -156,22 +169,15 @@ core::Result<GroundPlaneEstimate> GroundPlaneEstimator::estimate(
   const Vec3 c = T_vehicle_camera_.translation();
   const double max_slope = std::tan(options_.max_tilt_deg * kDeg);
 
-  // A pixel in a cone's box is not ground; the boxes are few, so a row mask is cheap.
-  std::vector<std::uint8_t> masked(static_cast<std::size_t>(k.width));
+  const cv::Mat boxed = box_mask(k.width, k.height, exclude);
   std::vector<GroundPoint> pts;
   pts.reserve(static_cast<std::size_t>(disparity.total() / (options_.stride_px * 2)));
   for (int v = 0; v < disparity.rows; v += options_.stride_px) {
-    std::fill(masked.begin(), masked.end(), 0);
-    for (const core::Box& b : exclude) {
-      if (v < b.y_min || v > b.y_max) continue;
-      const int u0 = std::max(0, static_cast<int>(std::floor(b.x_min)));
-      const int u1 = std::min(k.width - 1, static_cast<int>(std::ceil(b.x_max)));
-      for (int u = u0; u <= u1; ++u) masked[static_cast<std::size_t>(u)] = 1;
-    }
     const float* row = disparity.ptr<float>(v);
+    const std::uint8_t* in_box = boxed.ptr<std::uint8_t>(v);
     for (int u = 0; u < disparity.cols; u += options_.stride_px) {
       const double d = row[u];
-      if (!(d >= 0.5) || masked[static_cast<std::size_t>(u)]) continue;
+      if (!(d >= 0.5) || in_box[u]) continue;
       const double z = fb / d;
       const Vec3 ray = R * Vec3((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
       const Vec3 p = c + z * ray;
@@ -382,14 +388,7 @@ core::Result<GroundPlaneEstimate> GroundPlaneEstimator::refine(
   // The ground's pixels of a level: in range on the SGM plane, outside the boxes, and not where
   // SGM sees something clearly nearer than the plane (an object standing on it).
   const Vec3 a0 = coeffs(out.pitch_rad, out.roll_rad);
-  cv::Mat boxed(k.height, k.width, CV_8UC1, cv::Scalar(0));
-  for (const core::Box& b : exclude) {
-    const int u0 = std::max(0, static_cast<int>(std::floor(b.x_min)));
-    const int v0 = std::max(0, static_cast<int>(std::floor(b.y_min)));
-    const int u1 = std::min(k.width - 1, static_cast<int>(std::ceil(b.x_max)));
-    const int v1 = std::min(k.height - 1, static_cast<int>(std::ceil(b.y_max)));
-    if (u1 >= u0 && v1 >= v0) boxed(cv::Rect(u0, v0, u1 - u0 + 1, v1 - v0 + 1)).setTo(1);
-  }
+  const cv::Mat boxed = box_mask(k.width, k.height, exclude);
   auto road_pixels = [&](const Level& lv) {
     std::vector<FitPixel> px;
     const int s = lv.scale;

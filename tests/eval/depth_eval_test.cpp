@@ -157,7 +157,6 @@ TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
   double se = 0;
   for (const auto& g : r.stereo_ground_frames) {
     ASSERT_TRUE(g.has_truth);
-    EXPECT_TRUE(g.refined);
     se += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
   }
   EXPECT_LT(std::sqrt(se / r.stereo_ground_frames.size()), 0.1);  // deg

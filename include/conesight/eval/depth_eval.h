@@ -85,25 +85,24 @@ struct PipelineReport {
   std::vector<std::string> failure_examples;  ///< first few failure messages
 };
 
-/// One frame's ground fit against the true body attitude (when the recording has it).
-struct GroundFitRecord {
-  int frame = 0, cones = 0;
-  bool prior_rejected = false;         ///< the tracked prior was dropped (`prior_gate_chi2`)
+/// One frame's estimate of the body's tilt (pitch, roll) against the true attitude (when the
+/// recording has it), degrees.
+struct TiltRecord {
+  int frame = 0;
   double pitch_deg = 0, roll_deg = 0;  ///< estimated
   double sigma_pitch_deg = 0, sigma_roll_deg = 0;
   bool has_truth = false;
   double true_pitch_deg = 0, true_roll_deg = 0;
 };
 
-/// One frame's stereo ground (stereo::GroundPlaneEstimator) against the true body attitude.
-struct StereoGroundRecord {
-  int frame = 0;
-  bool refined = false;  ///< the direct photometric fit (always, as evaluated now)
-  double pitch_deg = 0, roll_deg = 0;
-  double sigma_pitch_deg = 0, sigma_roll_deg = 0;
-  bool has_truth = false;
-  double true_pitch_deg = 0, true_roll_deg = 0;
+/// One frame's mono ground fit.
+struct GroundFitRecord : TiltRecord {
+  int cones = 0;
+  bool prior_rejected = false;  ///< the tracked prior was dropped (`prior_gate_chi2`)
 };
+
+/// One frame's stereo ground (stereo::GroundPlaneEstimator::refine).
+using StereoGroundRecord = TiltRecord;
 
 struct DepthEvalReport {
   PipelineReport mono;
