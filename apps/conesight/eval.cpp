@@ -26,7 +26,7 @@ struct DepthFlags {
   std::uint64_t seed = 1;
   bool no_ground_fit = false;
   bool no_ground_tracking = false;
-  bool stereo_ground = false;
+  bool stereo_ground = true;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
@@ -156,10 +156,12 @@ void add_eval_command(CLI::App& app) {
   depth->add_flag("--no-ground-tracking", flags->no_ground_tracking,
                   "Fit each frame's ground from its own cones and the static prior, without the "
                   "tilt tracked from the frames before");
-  depth->add_flag("--stereo-ground", flags->stereo_ground,
+  depth->add_flag("--stereo-ground,!--no-stereo-ground", flags->stereo_ground,
                   "Lean each frame's mono ground fit on the tilt of the road the stereo pair "
-                  "sees (as mono.stereo_ground in the pipeline; the fit without it is reported "
-                  "beside as \"without_stereo_ground\"; docs/localization.md)");
+                  "sees, where the road has the texture for it (the default, as "
+                  "mono.stereo_ground in the pipeline; the fit without it is reported beside as "
+                  "\"without_stereo_ground\"; docs/localization.md). --no-stereo-ground: the "
+                  "cones' own fit alone");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

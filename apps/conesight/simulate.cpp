@@ -33,6 +33,7 @@ struct SimulateFlags {
   std::string preview;
   int preview_frames = 6;
   std::optional<double> speed;
+  std::optional<double> start_speed;
   std::optional<double> knocked_probability;
   bool force = false;
   bool quiet = false;
@@ -70,6 +71,7 @@ sim::SimulatorOptions simulator_options(const SimulateFlags& f) {
   o.seed = f.seed;
   o.frames = f.frames;
   if (f.speed) o.drive.max_speed = *f.speed;
+  if (f.start_speed) o.drive.start_speed = *f.start_speed;
   if (f.knocked_probability) {
     // Leaning cones keep their share; knocked-over ones take theirs from the upright ones.
     o.world.knocked_probability = *f.knocked_probability;
@@ -164,6 +166,7 @@ void run_simulate(const SimulateFlags& flags) {
   meta.track = simulator.track().name.empty() ? flags.track : simulator.track().name;
   meta.frames_planned = flags.frames;
   meta.notes["max_speed_m_s"] = std::to_string(options.drive.max_speed);
+  meta.notes["start_speed_m_s"] = std::to_string(options.drive.start_speed);
   meta.notes["knocked_probability"] = std::to_string(options.world.knocked_probability);
   meta.notes["track_kind"] = sim::track_kind_name(options.track.kind);
   io::RecordingWriter writer(flags.out, simulator.rig(), meta, wopts);
@@ -242,6 +245,9 @@ void add_simulate_command(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--speed", flags->speed, "Top speed of the car, m/s (default 15)")
       ->check(CLI::PositiveNumber);
+  sub->add_option("--start-speed", flags->start_speed,
+                  "Speed at the first frame, m/s (default 0: from standstill; at most --speed)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_option("--knocked-probability", flags->knocked_probability,
                   "Fraction of cones lying on their side, 0..1 (default 0.01)")
       ->check(CLI::Range(0.0, 1.0));

@@ -52,7 +52,7 @@ mono:
     max_fit_range_m: 25
     tilt_walk_deg_per_sqrt_s: 1.5
     prior_gate_chi2: 9.21
-  stereo_ground: false
+  stereo_ground: true
 stereo:
   enabled: true
   max_range_m: 30
@@ -92,7 +92,7 @@ stereo:
     refine_photometric: true
     photometric_blur_px: 1
     max_refine_step_deg: 2
-    min_texture_ratio: 8
+    min_texture_ratio: 12
     refined_pitch_floor_deg: 0.05
     refined_roll_floor_deg: 0.2
 merge:

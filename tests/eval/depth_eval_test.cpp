@@ -145,35 +145,50 @@ TEST_F(OracleEval, LeaveOneOutRetryCutsTheErrorOfOutlierCones) {
 
 TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
   const io::RecordingReader rec(dir_);
-  DepthEvalOptions on;
-  on.stereo_ground = true;
-  const DepthEvalReport r = evaluate_depth_oracle(rec, on);
-  // The direct fit pins the pitch to a few hundredths of a degree on a textured road (the
-  // frame's cones, 1 px noise, ~0.1-0.3 degree). On this recording (a launch: the pitch moves
-  // by 0.3 degrees a frame, a large object beside the road) two frames are 0.17 degrees off
-  // and the cones at 6-20 m come out worse than without it — why it is off by default; what
-  // must hold is the tilt's rms over the recording.
-  ASSERT_GE(r.stereo_ground_frames.size(), 5u) << "seed 4242's road: no stereo ground";
+  // This recording's road is faintly textured (band-passed texture 8-12 times the fit's
+  // residual; textured asphalt 15-30) and a large object stands beside it during a launch:
+  // there the direct fit is off by up to 0.2 degrees of pitch and 1.3 of roll, beyond its
+  // covariance. By default every frame is refused for its texture, and the mono figures are
+  // then exactly the cones' own fit.
+  const DepthEvalReport r = evaluate_depth_oracle(rec, DepthEvalOptions{});
+  EXPECT_TRUE(r.stereo_ground_frames.empty());
+  ASSERT_GT(r.stereo_ground_failed, 0);
+  ASSERT_FALSE(r.stereo_ground_failure_examples.empty());
+  EXPECT_NE(r.stereo_ground_failure_examples[0].find("too little texture"), std::string::npos)
+      << r.stereo_ground_failure_examples[0];
+  ASSERT_EQ(r.mono_without_stereo_ground.cones.size(), r.mono.cones.size());
+  for (std::size_t i = 0; i < r.mono.cones.size(); ++i)
+    EXPECT_NEAR(r.mono.cones[i].error_m, r.mono_without_stereo_ground.cones[i].error_m, 1e-9);
+
+  // With the texture gate lowered (8, its former default) it runs and is measured: the pitch's rms
+  // over the recording stays within 0.1 degree (the frame's cones alone: ~0.1-0.3 degree), and it
+  // is reported.
+  DepthEvalOptions lax;
+  lax.ground_plane.min_texture_ratio = 8.0;
+  const DepthEvalReport r_lax = evaluate_depth_oracle(rec, lax);
+  ASSERT_GE(r_lax.stereo_ground_frames.size(), 5u) << "seed 4242's road: no stereo ground";
   double se = 0;
-  for (const auto& g : r.stereo_ground_frames) {
+  for (const auto& g : r_lax.stereo_ground_frames) {
     ASSERT_TRUE(g.has_truth);
     se += std::pow(g.pitch_deg - g.true_pitch_deg, 2);
   }
-  EXPECT_LT(std::sqrt(se / r.stereo_ground_frames.size()), 0.1);  // deg
-  ASSERT_EQ(r.mono_without_stereo_ground.cones.size(), r.mono.cones.size());
-  const nlohmann::json j = to_json(r);
+  EXPECT_LT(std::sqrt(se / r_lax.stereo_ground_frames.size()), 0.1);  // deg
+  const nlohmann::json j = to_json(r_lax);
   EXPECT_TRUE(j["mono"].contains("without_stereo_ground"));
   EXPECT_EQ(j["stereo"]["ground"]["frames_refined"].get<int>(),
-            static_cast<int>(r.stereo_ground_frames.size()));
+            static_cast<int>(r_lax.stereo_ground_frames.size()));
 
-  // Off (the default): no stereo ground, and the mono figures are the fit without it.
-  const DepthEvalReport r_off = evaluate_depth_oracle(rec, DepthEvalOptions{});
+  // Off: no stereo ground, and the mono figures are the fit without it.
+  DepthEvalOptions off;
+  off.stereo_ground = false;
+  const DepthEvalReport r_off = evaluate_depth_oracle(rec, off);
   EXPECT_TRUE(r_off.stereo_ground_frames.empty());
   EXPECT_EQ(r_off.mono_without_stereo_ground.attempted, 0);
   EXPECT_FALSE(to_json(r_off)["mono"].contains("without_stereo_ground"));
-  ASSERT_EQ(r_off.mono.cones.size(), r.mono_without_stereo_ground.cones.size());
+  ASSERT_EQ(r_off.mono.cones.size(), r_lax.mono_without_stereo_ground.cones.size());
   for (std::size_t i = 0; i < r_off.mono.cones.size(); ++i)
-    EXPECT_NEAR(r_off.mono.cones[i].error_m, r.mono_without_stereo_ground.cones[i].error_m, 1e-9);
+    EXPECT_NEAR(r_off.mono.cones[i].error_m, r_lax.mono_without_stereo_ground.cones[i].error_m,
+                1e-9);
 }
 
 TEST_F(OracleEval, BadInput) {

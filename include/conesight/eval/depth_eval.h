@@ -49,9 +49,8 @@ struct DepthEvalOptions {
   /// Sharpen each frame's ground-fit prior with the tilt of the road the stereo pair sees
   /// (stereo::GroundPlaneEstimator::refine from the tracked tilt, the labelled boxes left out),
   /// as the pipeline does with `mono.stereo_ground`; the fit without it is reported beside as
-  /// "without_stereo_ground". Off by default, as in the pipeline: it made the cones worse on one
-  /// recording (seed 4242, docs/localization.md).
-  bool stereo_ground = false;
+  /// "without_stereo_ground". On by default, as in the pipeline (docs/localization.md).
+  bool stereo_ground = true;
   stereo::GroundPlaneOptions ground_plane;
   stereo::DisparityOptions disparity;
   stereo::ClusterOptions cluster;

@@ -80,11 +80,12 @@ struct MonoPipelineOptions {
   bool ground_fit = true;
   mono::GroundFitOptions ground;  ///< its keypoint_sigma_px is pnp.keypoint_sigma_px
   /// Lean the ground fit on the tilt of the road the stereo pair sees (`stereo.ground`, where
-  /// the road has texture for its direct fit, run beside the disparity): on seven rendered
+  /// the road has texture for its direct fit, run beside the disparity): on the rendered
   /// recordings it pinned the pitch to 0.02-0.06 degrees against the cones' 0.09-0.13 and
-  /// halved the mono error at 8-10 m; on an eighth (seed 4242, a launch beside a large object)
-  /// it made the cones worse, so it is off by default (docs/localization.md).
-  bool stereo_ground = false;
+  /// halved the mono error at 8-10 m where the road is textured; weakly textured roads are
+  /// refused (`stereo.ground.min_texture_ratio`) and keep the cones' own fit
+  /// (docs/localization.md).
+  bool stereo_ground = true;
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
   /// stereo everywhere and above 0.3 m mean error beyond 8 m with oracle keypoints

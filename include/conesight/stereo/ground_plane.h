@@ -68,9 +68,12 @@ struct GroundPlaneOptions {
   /// else.
   double max_refine_step_deg = 2.0;
   /// The direct fit is kept only where the road has texture: the band-passed image's RMS at
-  /// least this many times the fit's residual RMS (the noise). Rendered roads: 15-25 on
-  /// textured asphalt, 2-5 on the smooth grey ones where the fit was off by 0.1-0.5 degrees.
-  double min_texture_ratio = 8.0;
+  /// least this many times the fit's residual RMS (the noise). Rendered roads: 15-30 on
+  /// textured asphalt, where the fit was within 0.03 degrees of pitch; 2-5 on the smooth grey
+  /// ones and 8-12 on faintly textured ones, where it was off by 0.1-0.5 degrees of pitch and
+  /// up to 1.3 of roll — a large object beside such a road pulls it further than its
+  /// covariance says (seed 4242, docs/localization.md).
+  double min_texture_ratio = 12.0;
 
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
