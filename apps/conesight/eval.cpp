@@ -27,6 +27,7 @@ struct DepthFlags {
   bool no_ground_fit = false;
   bool no_ground_tracking = false;
   bool stereo_ground = true;
+  bool stereo_cone_ground = true;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
@@ -39,6 +40,7 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   o.ground_fit = !f.no_ground_fit;
   o.ground_tracking = !f.no_ground_tracking;
   o.stereo_ground = f.stereo_ground;
+  o.stereo_cone_ground = f.stereo_cone_ground;
   if (std::string e = o.validate(); !e.empty()) throw UserError("eval depth: " + e);
   return o;
 }
@@ -92,15 +94,20 @@ void run_depth(const DepthFlags& f) {
               << report.ground_fits_failed
               << " without: too few cones); each cone on its own instead: constant " << k
               << ", see \"without_ground_fit\" in the JSON\n";
-    if (o.stereo_ground) {
+    if (o.stereo_ground)
+      std::cerr << "  stereo ground (the road's tilt) in " << report.stereo_ground_frames.size()
+                << " of " << report.frames
+                << " frames (the others: see stereo.ground.failure_examples in the JSON)\n";
+    if (o.stereo_cone_ground)
+      std::cerr << "  the stereo cones' ground in " << report.cone_ground_frames.size() << " of "
+                << report.frames
+                << " frames (the others: see stereo.cone_ground.failure_examples in the JSON)\n";
+    if (o.stereo_ground || o.stereo_cone_ground) {
       const double ks =
           report.mono_focal_px * eval::max_error_slope(report.mono_without_stereo_ground.bins,
                                                        report.nondim_max_distance_m);
-      std::cerr << "  stereo ground (the road's tilt) in " << report.stereo_ground_frames.size()
-                << " of " << report.frames
-                << " frames (the others: see stereo.ground.failure_examples in the JSON); "
-                   "the fit without it: constant "
-                << ks << ", see \"without_stereo_ground\" in the JSON\n";
+      std::cerr << "  the fit without either: constant " << ks
+                << ", see \"without_stereo_ground\" in the JSON\n";
     }
   }
   print_bins("stereo", report.stereo);
@@ -162,6 +169,10 @@ void add_eval_command(CLI::App& app) {
                   "mono.stereo_ground in the pipeline; the fit without it is reported beside as "
                   "\"without_stereo_ground\"; docs/localization.md). --no-stereo-ground: the "
                   "cones' own fit alone");
+  depth->add_flag("--stereo-cone-ground,!--no-stereo-cone-ground", flags->stereo_cone_ground,
+                  "Lean it also on the tilt of the plane the stereo cones' feet trace (the "
+                  "default, as mono.stereo_cone_ground in the pipeline; left out of "
+                  "\"without_stereo_ground\" too). --no-stereo-cone-ground: without it");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

@@ -53,6 +53,7 @@ mono:
     tilt_walk_deg_per_sqrt_s: 1.5
     prior_gate_chi2: 9.21
   stereo_ground: true
+  stereo_cone_ground: true
 stereo:
   enabled: true
   max_range_m: 30
@@ -95,6 +96,17 @@ stereo:
     min_texture_ratio: 12
     refined_pitch_floor_deg: 0.05
     refined_roll_floor_deg: 0.2
+  cone_ground:
+    min_range_m: 3
+    max_range_m: 25
+    min_cones: 3
+    height_sigma_m: 0.01
+    height_sigma_per_m: 0.001
+    offset_sigma_m: 0.05
+    gate_sigma: 3
+    max_tilt_deg: 5
+    pitch_floor_deg: 0.02
+    roll_floor_deg: 0.05
 merge:
   gate_m: 0.8
   min_sigma_m: 0.03

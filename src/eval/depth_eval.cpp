@@ -74,6 +74,30 @@ nlohmann::json tilt_json(const TiltRecord& g, double se[2], int& n) {
   return f;
 }
 
+// A stereo tilt estimate of frame `index` as a record, with the body's true attitude.
+StereoGroundRecord tilt_record(int index, const stereo::GroundPlaneEstimate& g, bool has_truth,
+                               const Vec3& true_rpy) {
+  StereoGroundRecord rec;
+  rec.frame = index;
+  rec.pitch_deg = g.pitch_rad * 180 / M_PI;
+  rec.roll_deg = g.roll_rad * 180 / M_PI;
+  rec.sigma_pitch_deg = std::sqrt(g.covariance(0, 0)) * 180 / M_PI;
+  rec.sigma_roll_deg = std::sqrt(g.covariance(1, 1)) * 180 / M_PI;
+  rec.has_truth = has_truth;
+  rec.true_roll_deg = true_rpy(0) * 180 / M_PI;
+  rec.true_pitch_deg = true_rpy(1) * 180 / M_PI;
+  return rec;
+}
+
+// The frame's stereo measurements of the tilt (the road's, the cones'), those there are.
+std::vector<mono::GroundPrior> stereo_tilts(const std::optional<stereo::GroundPlaneEstimate>& a,
+                                            const std::optional<stereo::GroundPlaneEstimate>& b) {
+  std::vector<mono::GroundPrior> out;
+  for (const auto* g : {&a, &b})
+    if (*g) out.push_back({Vec2((*g)->pitch_rad, (*g)->roll_rad), (*g)->covariance});
+  return out;
+}
+
 double mean_error(const std::vector<ConeError>& cones, bool outliers_only) {
   double s = 0;
   int n = 0;
@@ -97,7 +121,7 @@ std::string DepthEvalOptions::validate() const {
   if (!(max_distance_m > 0)) return "max_distance_m: must be positive";
   if (!(nondim_max_distance_m > 0)) return "nondim_max_distance_m: must be positive";
   for (const std::string& why : {pnp.validate(), ground.validate(), ground_plane.validate(),
-                                 disparity.validate(), cluster.validate()})
+                                 cone_ground.validate(), disparity.validate(), cluster.validate()})
     if (!why.empty()) return why;
   return "";
 }
@@ -259,21 +283,64 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         const auto g = stereo_ground.refine(l_img, r_img, start, stereo_boxes);
         if (g.ok()) {
           ground_seen = *g;
-          StereoGroundRecord rec;
-          rec.frame = frame->index;
-          rec.pitch_deg = g->pitch_rad * 180 / M_PI;
-          rec.roll_deg = g->roll_rad * 180 / M_PI;
-          rec.sigma_pitch_deg = std::sqrt(g->covariance(0, 0)) * 180 / M_PI;
-          rec.sigma_roll_deg = std::sqrt(g->covariance(1, 1)) * 180 / M_PI;
-          rec.has_truth = frame->vehicle.has_value();
-          rec.true_roll_deg = true_rpy(0) * 180 / M_PI;
-          rec.true_pitch_deg = true_rpy(1) * 180 / M_PI;
-          report.stereo_ground_frames.push_back(rec);
+          report.stereo_ground_frames.push_back(
+              tilt_record(frame->index, *g, frame->vehicle.has_value(), true_rpy));
         } else {
           ++report.stereo_ground_failed;
           if (report.stereo_ground_failure_examples.size() < kMaxFailureExamples)
             report.stereo_ground_failure_examples.push_back(g.error().message);
         }
+      }
+    }
+
+    // The stereo cones next: their feet trace the road's plane for the mono fit.
+    std::vector<Vec3> stereo_feet;
+    if (stereo_here) {
+      if (!disparity->ok()) {
+        record_failure(report.stereo, disparity->error().message);
+      } else {
+        const std::vector<core::Box>& boxes = stereo_boxes;
+        for (std::size_t b = 0; b < left_rec->labels->cones.size(); ++b) {
+          const auto& l = left_rec->labels->cones[b];
+          if (!scorable(l, o)) continue;
+          const core::Box& box = boxes[b];
+          const Vec3 truth_rect = T_rect_vehicle * l.p_cone_in_vehicle;
+          for (auto [loc, out] :
+               {std::pair{&cluster, &report.stereo},
+                std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
+            ++out->attempted;
+            const auto est =
+                loc->localize(l_img, r_img, disparity->value(), box, l.cone_class, boxes);
+            if (!est.ok()) {
+              record_failure(*out, est.error().message);
+              continue;
+            }
+            ConeError e{frame->index,
+                        l.cone_id,
+                        l.distance_m,
+                        (est->p_cone_in_vehicle - l.p_cone_in_vehicle).norm(),
+                        est->p_cone_in_camera.norm() - truth_rect.norm(),
+                        false};
+            out->cones.push_back(e);
+            if (out == &report.stereo) stereo_feet.push_back(est->p_cone_in_vehicle);
+            if (out == &report.stereo)
+              disparity_err_sum += std::abs(est->p_cone_in_camera.z() - truth_rect.z()) * fb /
+                                   (truth_rect.z() * truth_rect.z());
+          }
+        }
+      }
+    }
+    std::optional<stereo::GroundPlaneEstimate> cone_ground_seen;
+    if (o.stereo_cone_ground && o.ground_fit && stereo_here && disparity->ok()) {
+      const auto g = stereo::ground_tilt_from_cones(stereo_feet, o.cone_ground);
+      if (g.ok()) {
+        cone_ground_seen = *g;
+        report.cone_ground_frames.push_back(
+            tilt_record(frame->index, *g, frame->vehicle.has_value(), true_rpy));
+      } else {
+        ++report.cone_ground_failed;
+        if (report.cone_ground_failure_examples.size() < kMaxFailureExamples)
+          report.cone_ground_failure_examples.push_back(g.error().message);
       }
     }
 
@@ -306,7 +373,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
       constexpr int kVariants = 4;
       // Which variants run: 2 is the per-cone one, 3 the ground fit without the stereo ground.
       auto runs = [&](int v) {
-        return !((v == 2 && !o.ground_fit) || (v == 3 && !(o.ground_fit && o.stereo_ground)));
+        return !((v == 2 && !o.ground_fit) ||
+                 (v == 3 && !(o.ground_fit && (o.stereo_ground || o.stereo_cone_ground))));
       };
       std::vector<std::vector<mono::ConeObservation>> var_obs(kVariants);
       std::vector<std::vector<mono::ConeEstimate>> var_est(kVariants);
@@ -372,11 +440,10 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         }
         if (o.ground_fit && v == 0) {
           const core::TimeNs stamp = frame->stereo_stamp_ns;
-          mono::GroundPrior prior = o.ground_tracking ? tracker.prior(stamp) : mono::GroundPrior{};
-          if (ground_seen)
-            prior = mono::fuse_tilt(prior, Vec2(ground_seen->pitch_rad, ground_seen->roll_rad),
-                                    ground_seen->covariance, ground_options);
-          const auto fit = ground.fit(var_obs[v], var_est[v], prior);
+          const mono::GroundPrior prior =
+              o.ground_tracking ? tracker.prior(stamp) : mono::GroundPrior{};
+          const auto fit = ground.fit(var_obs[v], var_est[v], prior,
+                                      stereo_tilts(ground_seen, cone_ground_seen));
           ++(fit.ok() ? report.ground_fits : report.ground_fits_failed);
           if (fit.ok()) {
             tracker.update(*fit, stamp);
@@ -384,6 +451,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
             g.frame = frame->index;
             g.cones = fit->cones_used;
             g.prior_rejected = fit->prior_rejected;
+            g.stereo_tilts_rejected = static_cast<int>(
+                std::count(fit->measurements_used.begin(), fit->measurements_used.end(), false));
             g.pitch_deg = fit->pitch_rad * 180 / M_PI;
             g.roll_deg = fit->roll_rad * 180 / M_PI;
             g.sigma_pitch_deg = std::sqrt(fit->covariance(0, 0)) * 180 / M_PI;
@@ -408,40 +477,6 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
       }
     }
 
-    if (stereo_here) {
-      if (!disparity->ok()) {
-        record_failure(report.stereo, disparity->error().message);
-      } else {
-        const std::vector<core::Box>& boxes = stereo_boxes;
-        for (std::size_t b = 0; b < left_rec->labels->cones.size(); ++b) {
-          const auto& l = left_rec->labels->cones[b];
-          if (!scorable(l, o)) continue;
-          const core::Box& box = boxes[b];
-          const Vec3 truth_rect = T_rect_vehicle * l.p_cone_in_vehicle;
-          for (auto [loc, out] :
-               {std::pair{&cluster, &report.stereo},
-                std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
-            ++out->attempted;
-            const auto est =
-                loc->localize(l_img, r_img, disparity->value(), box, l.cone_class, boxes);
-            if (!est.ok()) {
-              record_failure(*out, est.error().message);
-              continue;
-            }
-            ConeError e{frame->index,
-                        l.cone_id,
-                        l.distance_m,
-                        (est->p_cone_in_vehicle - l.p_cone_in_vehicle).norm(),
-                        est->p_cone_in_camera.norm() - truth_rect.norm(),
-                        false};
-            out->cones.push_back(e);
-            if (out == &report.stereo)
-              disparity_err_sum += std::abs(est->p_cone_in_camera.z() - truth_rect.z()) * fb /
-                                   (truth_rect.z() * truth_rect.z());
-          }
-        }
-      }
-    }
     if (progress) progress(i + 1, total);
   }
   if (labelled_frames == 0)
@@ -481,17 +516,20 @@ nlohmann::json to_json(const DepthEvalReport& r) {
   }
   nlohmann::json frames = nlohmann::json::array();
   double se[2] = {0, 0};
-  int n_truth = 0, rejected = 0;
+  int n_truth = 0, rejected = 0, stereo_rejected = 0;
   for (const GroundFitRecord& g : r.ground_fit_frames) {
     rejected += g.prior_rejected ? 1 : 0;
+    stereo_rejected += g.stereo_tilts_rejected > 0 ? 1 : 0;
     nlohmann::json f = tilt_json(g, se, n_truth);
     f["cones"] = g.cones;
     f["prior_rejected"] = g.prior_rejected;
+    f["stereo_tilts_rejected"] = g.stereo_tilts_rejected;
     frames.push_back(f);
   }
   mono["ground_fits"] = {{"frames_fitted", r.ground_fits},
                          {"frames_failed", r.ground_fits_failed},
                          {"frames_prior_rejected", rejected},
+                         {"frames_stereo_tilt_rejected", stereo_rejected},
                          {"frames", frames}};
   if (n_truth > 0) {
     mono["ground_fits"]["rms_pitch_error_deg"] = std::sqrt(se[0] / n_truth);
@@ -522,6 +560,20 @@ nlohmann::json to_json(const DepthEvalReport& r) {
     if (n_stereo > 0) {
       stereo["ground"]["refined_rms_pitch_error_deg"] = std::sqrt(se_stereo[0] / n_stereo);
       stereo["ground"]["refined_rms_roll_error_deg"] = std::sqrt(se_stereo[1] / n_stereo);
+    }
+  }
+  if (!r.cone_ground_frames.empty() || r.cone_ground_failed > 0) {
+    nlohmann::json gf = nlohmann::json::array();
+    double se[2] = {0, 0};
+    int n = 0;
+    for (const StereoGroundRecord& g : r.cone_ground_frames) gf.push_back(tilt_json(g, se, n));
+    stereo["cone_ground"] = {{"frames_fitted", r.cone_ground_frames.size()},
+                             {"frames_failed", r.cone_ground_failed},
+                             {"failure_examples", r.cone_ground_failure_examples},
+                             {"frames", gf}};
+    if (n > 0) {
+      stereo["cone_ground"]["rms_pitch_error_deg"] = std::sqrt(se[0] / n);
+      stereo["cone_ground"]["rms_roll_error_deg"] = std::sqrt(se[1] / n);
     }
   }
   return {{"frames", r.frames}, {"mono", mono}, {"stereo", stereo}};

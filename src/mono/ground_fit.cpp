@@ -103,7 +103,8 @@ GroundFitter::GroundFitter(core::CameraModel camera, core::Transform T_vehicle_c
 
 core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& observations,
                                           const std::vector<ConeEstimate>& estimates,
-                                          const GroundPrior& belief) const {
+                                          const GroundPrior& tracked,
+                                          const std::vector<GroundPrior>& measured) const {
   if (observations.size() != estimates.size())
     return core::fail("ground fit: " + std::to_string(observations.size()) + " observations but " +
                       std::to_string(estimates.size()) + " estimates");
@@ -112,6 +113,9 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
   P.fx = camera_.intrinsics().fx;
   P.sigma = options_.keypoint_sigma_px;
   P.huber = options_.huber_px / options_.keypoint_sigma_px;
+  GroundPrior belief = tracked;
+  for (const GroundPrior& m : measured)
+    belief = fuse_tilt(belief, m.pitch_roll, m.covariance, options_);
   const Vec2 prior = belief.pitch_roll;
   const Mat2 prior_info =
       belief.covariance.isZero()
@@ -270,18 +274,44 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
   }
   if (!g.allFinite()) return core::fail("ground fit diverged");
   // Before the other cones are placed, as a rejected prior means a fresh fit. The cones' own
-  // information is S less the prior's; their own tilt (one Gauss-Newton step from the solution
-  // without the prior) is compared with the prior through the sum of both covariances.
-  if (options_.prior_gate_chi2 > 0 && !belief.covariance.isZero()) {
+  // information is S less the prior's, their own tilt one Gauss-Newton step from the solution
+  // without the prior. Each of this frame's measurements is compared with it, then the tracked
+  // prior with it and the measurements kept, each through the sum of the covariances; what
+  // fails goes and the frame is fitted again without it.
+  if (options_.prior_gate_chi2 > 0 && (!tracked.covariance.isZero() || !measured.empty())) {
     const Mat2 H_cones = S - prior_info;
     const Eigen::LDLT<Mat2> ldlt(H_cones);
     if (ldlt.info() == Eigen::Success && ldlt.isPositive()) {
-      const Vec2 innovation = g + ldlt.solve(prior_info * (g - prior)) - prior;
-      const Mat2 C = ldlt.solve(Mat2::Identity()) + belief.covariance;
-      const double d2 = innovation.dot(C.ldlt().solve(innovation));
-      if (std::isfinite(d2) && d2 > options_.prior_gate_chi2) {
-        auto refit = fit(observations, estimates, GroundPrior{});
-        if (refit.ok()) refit.value().prior_rejected = true;
+      const Vec2 own = g + ldlt.solve(prior_info * (g - prior));
+      const Mat2 C_own = ldlt.solve(Mat2::Identity());
+      auto d2 = [](const Vec2& d, const Mat2& C) { return d.dot(C.ldlt().solve(d)); };
+      auto contradicts = [&](double v) { return std::isfinite(v) && v > options_.prior_gate_chi2; };
+      std::vector<GroundPrior> kept;
+      std::vector<std::size_t> kept_index;
+      Mat2 H_frame = H_cones;
+      Vec2 b_frame = H_cones * own;
+      for (std::size_t k = 0; k < measured.size(); ++k) {
+        const GroundPrior& m = measured[k];
+        if (contradicts(d2(own - m.pitch_roll, C_own + m.covariance))) continue;
+        kept.push_back(m);
+        kept_index.push_back(k);
+        const Mat2 I_m = m.covariance.inverse();
+        H_frame += I_m;
+        b_frame += I_m * m.pitch_roll;
+      }
+      const bool drop_tracked = !tracked.covariance.isZero() &&
+                                contradicts(d2(H_frame.ldlt().solve(b_frame) - tracked.pitch_roll,
+                                               H_frame.inverse() + tracked.covariance));
+      if (drop_tracked || kept.size() < measured.size()) {
+        auto refit = fit(observations, estimates, drop_tracked ? GroundPrior{} : tracked, kept);
+        if (refit.ok()) {
+          GroundFit& f = refit.value();
+          f.prior_rejected = f.prior_rejected || drop_tracked;
+          std::vector<bool> used(measured.size(), false);
+          for (std::size_t j = 0; j < kept_index.size() && j < f.measurements_used.size(); ++j)
+            used[kept_index[j]] = f.measurements_used[j];
+          f.measurements_used = std::move(used);
+        }
         return refit;
       }
     }
@@ -308,6 +338,7 @@ core::Result<GroundFit> GroundFitter::fit(const std::vector<ConeObservation>& ob
   // for an uncertainty). All in whitened units, so the inverses are covariances directly.
   const Mat2 cov_g = S.inverse();
   GroundFit out;
+  out.measurements_used.assign(measured.size(), true);
   out.pitch_rad = g(0);
   out.roll_rad = g(1);
   out.covariance = cov_g;

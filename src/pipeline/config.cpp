@@ -70,6 +70,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.ground.tilt_walk_deg_per_sqrt_s", o.mono.ground.tilt_walk_deg_per_sqrt_s);
   f("mono.ground.prior_gate_chi2", o.mono.ground.prior_gate_chi2);
   f("mono.stereo_ground", o.mono.stereo_ground);
+  f("mono.stereo_cone_ground", o.mono.stereo_cone_ground);
   f("stereo.enabled", o.stereo.enabled);
   f("stereo.max_range_m", o.stereo.max_range_m);
   f("stereo.min_box_height_px", o.stereo.min_box_height_px);
@@ -108,6 +109,16 @@ void for_each_field(Options& o, Visitor&& f) {
   f("stereo.ground.min_texture_ratio", o.stereo.ground.min_texture_ratio);
   f("stereo.ground.refined_pitch_floor_deg", o.stereo.ground.refined_pitch_floor_deg);
   f("stereo.ground.refined_roll_floor_deg", o.stereo.ground.refined_roll_floor_deg);
+  f("stereo.cone_ground.min_range_m", o.stereo.cone_ground.min_range_m);
+  f("stereo.cone_ground.max_range_m", o.stereo.cone_ground.max_range_m);
+  f("stereo.cone_ground.min_cones", o.stereo.cone_ground.min_cones);
+  f("stereo.cone_ground.height_sigma_m", o.stereo.cone_ground.height_sigma_m);
+  f("stereo.cone_ground.height_sigma_per_m", o.stereo.cone_ground.height_sigma_per_m);
+  f("stereo.cone_ground.offset_sigma_m", o.stereo.cone_ground.offset_sigma_m);
+  f("stereo.cone_ground.gate_sigma", o.stereo.cone_ground.gate_sigma);
+  f("stereo.cone_ground.max_tilt_deg", o.stereo.cone_ground.max_tilt_deg);
+  f("stereo.cone_ground.pitch_floor_deg", o.stereo.cone_ground.pitch_floor_deg);
+  f("stereo.cone_ground.roll_floor_deg", o.stereo.cone_ground.roll_floor_deg);
   f("merge.gate_m", o.merge.gate_m);
   f("merge.min_sigma_m", o.merge.min_sigma_m);
   f("output.csv", o.output.csv);
@@ -253,6 +264,7 @@ std::string StereoPipelineOptions::validate() const {
   if (std::string why = disparity.validate(); !why.empty()) return "stereo.disparity." + why;
   if (std::string why = cluster.validate(); !why.empty()) return "stereo.cluster." + why;
   if (std::string why = ground.validate(); !why.empty()) return "stereo.ground." + why;
+  if (std::string why = cone_ground.validate(); !why.empty()) return "stereo.cone_ground." + why;
   if (!(max_range_m > 0)) return "stereo.max_range_m: must be positive";
   if (!(min_box_height_px >= 0)) return "stereo.min_box_height_px: must not be negative";
   return "";

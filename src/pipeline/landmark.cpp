@@ -162,7 +162,8 @@ nlohmann::json frame_to_json(const FrameResult& f) {
     out["ground"] = {{"cones", f.ground_cones},
                      {"pitch_deg", f.ground_pitch_rad * 180 / M_PI},
                      {"roll_deg", f.ground_roll_rad * 180 / M_PI},
-                     {"from_stereo", f.ground_from_stereo}};
+                     {"from_stereo", f.ground_from_stereo},
+                     {"from_stereo_cones", f.ground_from_stereo_cones}};
   return out;
 }
 

@@ -376,6 +376,24 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     r.timing.ground = ms_since(t_ground);
   }
 
+  // The stereo thread's cones, once: the mono ground fit waits for them when it leans on
+  // their feet (mono.stereo_cone_ground), else the frame's end does.
+  bool stereo_joined = false;
+  auto join_stereo = [&] {
+    if (stereo_joined || !stereo_task.valid()) return;
+    stereo_joined = true;
+    try {
+      StereoOutput s = stereo_task.get();
+      r.stereo = std::move(s.cones);
+      r.stereo_rejected = std::move(s.rejected);
+      r.timing.disparity = s.disparity_ms;
+      r.timing.cluster = s.cluster_ms;
+      for (auto& w : s.warnings) r.warnings.push_back(std::move(w));
+    } catch (const std::exception& e) {
+      r.warnings.push_back(std::string("stereo: ") + e.what());
+    }
+  };
+
   // Mono: keypoints on the full-resolution image, then PnP.
   if (mono_image != nullptr && !mono_dets.empty()) {
     std::vector<core::Box> boxes;
@@ -401,6 +419,7 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     }
     r.timing.keypoints = ms_since(t_kp);
     const auto t_pnp = Clock::now();
+    double stereo_wait_ms = 0;  // of the PnP stage's wall time, spent waiting for stereo
     // Each cone on its own first, then all of them with the frame's ground plane.
     std::vector<std::size_t> solved;  // into boxes
     std::vector<mono::ConeObservation> observations;
@@ -427,14 +446,32 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
       estimates.push_back(*est);
     }
     if (m.ground && !estimates.empty()) {
-      mono::GroundPrior prior = m.ground_tracker->prior(frame.stereo_stamp_ns);
-      if (stereo_ground_seen)
-        prior = mono::fuse_tilt(
-            prior, core::Vec2(stereo_ground_seen->pitch_rad, stereo_ground_seen->roll_rad),
-            stereo_ground_seen->covariance, m.ground->options());
-      const auto fit = m.ground->fit(observations, estimates, prior);
+      // This frame's stereo measurements of the tilt: the road's, and the stereo cones' feet
+      // (which means waiting for the stereo thread; its time is not the fit's).
+      std::vector<mono::GroundPrior> measured;
+      auto add = [&](const stereo::GroundPlaneEstimate& g) {
+        measured.push_back({core::Vec2(g.pitch_rad, g.roll_rad), g.covariance});
+        return static_cast<int>(measured.size()) - 1;
+      };
+      const int road = stereo_ground_seen ? add(*stereo_ground_seen) : -1;
+      int from_cones = -1;
+      if (m.options.mono.stereo_cone_ground && stereo_task.valid()) {
+        const auto t_wait = Clock::now();
+        join_stereo();
+        stereo_wait_ms = ms_since(t_wait);
+        std::vector<core::Vec3> feet;
+        for (const ConeMeasurement& c : r.stereo) feet.push_back(c.p_cone_in_vehicle);
+        if (const auto g = stereo::ground_tilt_from_cones(feet, m.options.stereo.cone_ground);
+            g.ok()) {
+          from_cones = add(*g);
+        }
+      }
+      const auto fit = m.ground->fit(observations, estimates,
+                                     m.ground_tracker->prior(frame.stereo_stamp_ns), measured);
       if (fit.ok()) {
-        r.ground_from_stereo = stereo_ground_seen.has_value();
+        auto used = [&](int k) { return k >= 0 && fit->measurements_used[k]; };
+        r.ground_from_stereo = used(road);
+        r.ground_from_stereo_cones = used(from_cones);
         m.ground_tracker->update(*fit, frame.stereo_stamp_ns);
         estimates = fit->cones;
         r.ground_pitch_rad = fit->pitch_rad;
@@ -465,21 +502,10 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
       cm.keypoints.assign(kps[i]->points.begin(), kps[i]->points.end());
       r.mono.push_back(std::move(cm));
     }
-    r.timing.pnp = ms_since(t_pnp);
+    r.timing.pnp = ms_since(t_pnp) - stereo_wait_ms;
   }
 
-  if (stereo_task.valid()) {
-    try {
-      StereoOutput s = stereo_task.get();
-      r.stereo = std::move(s.cones);
-      r.stereo_rejected = std::move(s.rejected);
-      r.timing.disparity = s.disparity_ms;
-      r.timing.cluster = s.cluster_ms;
-      for (auto& w : s.warnings) r.warnings.push_back(std::move(w));
-    } catch (const std::exception& e) {
-      r.warnings.push_back(std::string("stereo: ") + e.what());
-    }
-  }
+  join_stereo();
 
   // Beyond mono.max_range_m, mono serves only the cones the stereo camera cannot see (when
   // the stereo pipeline ran on this frame; otherwise mono is all there is).

@@ -468,4 +468,107 @@ core::Result<GroundPlaneEstimate> GroundPlaneEstimator::refine(
   return out;
 }
 
+std::string ConeGroundOptions::validate() const {
+  if (!(min_range_m >= 0)) return "min_range_m: must not be negative";
+  if (!(max_range_m > min_range_m)) return "max_range_m: must be above min_range_m";
+  if (min_cones < 2) return "min_cones: must be at least 2";
+  if (!(offset_sigma_m > 0)) return "offset_sigma_m: must be positive";
+  if (!(height_sigma_m > 0)) return "height_sigma_m: must be positive";
+  if (!(height_sigma_per_m >= 0)) return "height_sigma_per_m: must not be negative";
+  if (!(gate_sigma > 0)) return "gate_sigma: must be positive";
+  if (!(max_tilt_deg > 0 && max_tilt_deg < 45)) return "max_tilt_deg: must be in (0, 45)";
+  if (!(pitch_floor_deg >= 0)) return "pitch_floor_deg: must not be negative";
+  if (!(roll_floor_deg >= 0)) return "roll_floor_deg: must not be negative";
+  return "";
+}
+
+core::Result<GroundPlaneEstimate> ground_tilt_from_cones(const std::vector<Vec3>& feet_in_vehicle,
+                                                         const ConeGroundOptions& options) {
+  if (const std::string why = options.validate(); !why.empty())
+    return core::fail("stereo cones' ground: options: " + why);
+  struct Foot {
+    Vec3 p;
+    double sigma;
+  };
+  std::vector<Foot> feet;
+  for (const Vec3& p : feet_in_vehicle) {
+    if (!p.allFinite()) continue;
+    const double range = p.head<2>().norm();
+    if (range < options.min_range_m || range > options.max_range_m) continue;
+    feet.push_back({p, options.height_sigma_m + options.height_sigma_per_m * range});
+  }
+  auto too_few = [&](std::size_t n, const char* where) {
+    return core::fail("stereo cones' ground: " + std::to_string(n) + " cones " + where +
+                      ", fewer than " + std::to_string(options.min_cones));
+  };
+  if (static_cast<int>(feet.size()) < options.min_cones) return too_few(feet.size(), "in range");
+
+  // z = a x + b y + c; the ground's upward normal is (-a, -b, 1) normalised, and with
+  // n = rotation_from_rpy(roll, pitch, 0).row(2) = (-sin p, cos p sin r, cos p cos r):
+  // pitch = asin(a / |(a, b, 1)|), roll = atan(-b).
+  Eigen::Matrix3d H;
+  Eigen::Vector3d q;
+  double chi2 = 0;
+  for (;;) {
+    H.setZero();
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (const Foot& f : feet) {
+      const Eigen::Vector3d x(f.p.x(), f.p.y(), 1.0);
+      const double w = 1.0 / (f.sigma * f.sigma);
+      H += w * x * x.transpose();
+      g += w * x * f.p.z();
+    }
+    // The offset's prior: zero (the calibrated camera height) within offset_sigma_m.
+    H(2, 2) += 1.0 / (options.offset_sigma_m * options.offset_sigma_m);
+    // Cones in one line leave the tilt across it free: the tilt's block of H is (nearly)
+    // singular, its smaller eigenvalue that of the feet's spread across the line.
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> tilt_info(H.topLeftCorner<2, 2>());
+    if (!(tilt_info.eigenvalues()(0) > 1e-9 * tilt_info.eigenvalues()(1)))
+      return core::fail("stereo cones' ground: the cones lie in a line, no tilt across it");
+    q = H.ldlt().solve(g);
+    chi2 = 0;
+    std::size_t worst = feet.size();
+    double worst_r = options.gate_sigma;
+    for (std::size_t i = 0; i < feet.size(); ++i) {
+      const double r =
+          (feet[i].p.z() - q(0) * feet[i].p.x() - q(1) * feet[i].p.y() - q(2)) / feet[i].sigma;
+      chi2 += r * r;
+      if (std::abs(r) > worst_r) {
+        worst_r = std::abs(r);
+        worst = i;
+      }
+    }
+    if (worst == feet.size()) break;
+    feet.erase(feet.begin() + static_cast<std::ptrdiff_t>(worst));
+    if (static_cast<int>(feet.size()) < options.min_cones)
+      return too_few(feet.size(), "left after the gate");
+  }
+  const double a = q(0), b = q(1);
+  const double pitch = std::asin(a / std::sqrt(a * a + b * b + 1));
+  const double roll = std::atan(-b);
+  if (!(std::abs(pitch) <= options.max_tilt_deg * kDeg &&
+        std::abs(roll) <= options.max_tilt_deg * kDeg))
+    return core::fail("stereo cones' ground: a tilt beyond " +
+                      std::to_string(options.max_tilt_deg) + " degrees");
+  // (pitch, roll) from (a, b): d pitch / d(a, b) and d roll / d(a, b).
+  const double s2 = a * a + b * b + 1, s = std::sqrt(s2), u = a / s;
+  const double dp = 1.0 / std::sqrt(1 - u * u);
+  Eigen::Matrix<double, 2, 3> J;
+  J << dp * (1 / s - a * a / (s2 * s)), dp * (-a * b / (s2 * s)), 0,  //
+      0, -1 / (1 + b * b), 0;
+  const int dof = static_cast<int>(feet.size()) - 2;  // three unknowns, the offset's prior
+  const double scale = std::max(1.0, dof > 0 ? chi2 / dof : 1.0);
+  GroundPlaneEstimate out;
+  out.pitch_rad = pitch;
+  out.roll_rad = roll;
+  out.covariance = J * H.inverse() * J.transpose() * scale;
+  out.covariance(0, 0) += std::pow(options.pitch_floor_deg * kDeg, 2);
+  out.covariance(1, 1) += std::pow(options.roll_floor_deg * kDeg, 2);
+  out.points = static_cast<int>(feet.size());
+  double sq = 0;
+  for (const Foot& f : feet) sq += std::pow(f.p.z() - a * f.p.x() - b * f.p.y() - q(2), 2);
+  out.rms_m = std::sqrt(sq / feet.size());
+  return out;
+}
+
 }  // namespace conesight::stereo

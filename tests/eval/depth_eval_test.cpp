@@ -149,8 +149,10 @@ TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
   // residual; textured asphalt 15-30) and a large object stands beside it during a launch:
   // there the direct fit is off by up to 0.2 degrees of pitch and 1.3 of roll, beyond its
   // covariance. By default every frame is refused for its texture, and the mono figures are
-  // then exactly the cones' own fit.
-  const DepthEvalReport r = evaluate_depth_oracle(rec, DepthEvalOptions{});
+  // then exactly the cones' own fit (the stereo cones' feet, tested below, left aside).
+  DepthEvalOptions road_only;
+  road_only.stereo_cone_ground = false;
+  const DepthEvalReport r = evaluate_depth_oracle(rec, road_only);
   EXPECT_TRUE(r.stereo_ground_frames.empty());
   ASSERT_GT(r.stereo_ground_failed, 0);
   ASSERT_FALSE(r.stereo_ground_failure_examples.empty());
@@ -163,7 +165,7 @@ TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
   // With the texture gate lowered (8, its former default) it runs and is measured: the pitch's rms
   // over the recording stays within 0.1 degree (the frame's cones alone: ~0.1-0.3 degree), and it
   // is reported.
-  DepthEvalOptions lax;
+  DepthEvalOptions lax = road_only;
   lax.ground_plane.min_texture_ratio = 8.0;
   const DepthEvalReport r_lax = evaluate_depth_oracle(rec, lax);
   ASSERT_GE(r_lax.stereo_ground_frames.size(), 5u) << "seed 4242's road: no stereo ground";
@@ -179,7 +181,7 @@ TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
             static_cast<int>(r_lax.stereo_ground_frames.size()));
 
   // Off: no stereo ground, and the mono figures are the fit without it.
-  DepthEvalOptions off;
+  DepthEvalOptions off = road_only;
   off.stereo_ground = false;
   const DepthEvalReport r_off = evaluate_depth_oracle(rec, off);
   EXPECT_TRUE(r_off.stereo_ground_frames.empty());
@@ -189,6 +191,35 @@ TEST_F(OracleEval, TheRoadsTiltFromTheStereoPairIsMeasuredAndReportedBeside) {
   for (std::size_t i = 0; i < r_off.mono.cones.size(); ++i)
     EXPECT_NEAR(r_off.mono.cones[i].error_m, r_lax.mono_without_stereo_ground.cones[i].error_m,
                 1e-9);
+}
+
+TEST_F(OracleEval, TheStereoConesFeetGiveTheTiltWhereTheRoadCannot) {
+  // This recording's road is refused for its texture (above); the stereo cones' feet still
+  // trace its plane where at least three cones are in range. Their tilt is checked against
+  // the body's true attitude through its own sigma, and the mono fit with it is reported
+  // beside the fit without (the same draws).
+  const io::RecordingReader rec(dir_);
+  const DepthEvalReport r = evaluate_depth_oracle(rec, DepthEvalOptions{});
+  ASSERT_GE(r.cone_ground_frames.size(), 2u) << "seed 4242: no stereo cones' ground";
+  for (const auto& g : r.cone_ground_frames) {
+    ASSERT_TRUE(g.has_truth);
+    EXPECT_LT(std::abs(g.pitch_deg - g.true_pitch_deg), 3 * g.sigma_pitch_deg) << g.frame;
+    EXPECT_LT(std::abs(g.roll_deg - g.true_roll_deg), 3 * g.sigma_roll_deg) << g.frame;
+  }
+  const nlohmann::json j = to_json(r);
+  ASSERT_TRUE(j["stereo"].contains("cone_ground"));
+  EXPECT_EQ(j["stereo"]["cone_ground"]["frames_fitted"].get<int>(),
+            static_cast<int>(r.cone_ground_frames.size()));
+  EXPECT_TRUE(j["stereo"]["cone_ground"].contains("rms_pitch_error_deg"));
+  EXPECT_EQ(r.mono_without_stereo_ground.cones.size(), r.mono.cones.size());
+  DepthEvalOptions none;
+  none.stereo_ground = false;
+  none.stereo_cone_ground = false;
+  const DepthEvalReport r_none = evaluate_depth_oracle(rec, none);
+  EXPECT_TRUE(r_none.cone_ground_frames.empty());
+  ASSERT_EQ(r_none.mono.cones.size(), r.mono_without_stereo_ground.cones.size());
+  for (std::size_t i = 0; i < r_none.mono.cones.size(); ++i)
+    EXPECT_NEAR(r_none.mono.cones[i].error_m, r.mono_without_stereo_ground.cones[i].error_m, 1e-9);
 }
 
 TEST_F(OracleEval, BadInput) {

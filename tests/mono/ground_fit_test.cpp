@@ -185,6 +185,43 @@ TEST(GroundFit, ATrackedPriorTheConesContradictIsDropped) {
   EXPECT_LT(agreed->covariance(0, 0), fresh->covariance(0, 0));
 }
 
+TEST(GroundFit, AMeasurementTheConesContradictIsLeftOutAndOneThatAgreesKept) {
+  // The frame's stereo measurements of the tilt: one right (1.0, 0.2 deg +- 0.05 / 0.2), one
+  // 1.5 deg off in roll at a sigma of 0.2 (the road's fit pulled by a large object beside it),
+  // the cones' own roll good to ~0.2 deg. The wrong one is left out, the right one sharpens
+  // the pitch; the tracked prior (consistent) stays.
+  const MonoCamera s = paper_mono();
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
+  core::Rng rng(6);
+  const Frame f = make_frame(s, 1.0 * kDeg, 0.2 * kDeg, 0.5, rng);
+  const auto own = per_cone(pnp, f);
+  const GroundFitter fitter(s.camera, s.T_vehicle_camera);
+  GroundPrior tracked;
+  tracked.pitch_roll = Vec2(1.0 * kDeg, 0.2 * kDeg);
+  tracked.covariance = core::Mat2::Identity() * std::pow(0.3 * kDeg, 2);
+  const core::Mat2 cov = Vec2(std::pow(0.05 * kDeg, 2), std::pow(0.2 * kDeg, 2)).asDiagonal();
+  const GroundPrior right{Vec2(1.0 * kDeg, 0.2 * kDeg), cov};
+  const GroundPrior wrong{Vec2(1.0 * kDeg, 1.7 * kDeg), cov};
+  const auto both = fitter.fit(f.observations, own, tracked, {right, wrong});
+  const auto only_right = fitter.fit(f.observations, own, tracked, {right});
+  const auto none = fitter.fit(f.observations, own, tracked);
+  ASSERT_TRUE(both.ok() && only_right.ok() && none.ok());
+  ASSERT_EQ(both->measurements_used.size(), 2u);
+  EXPECT_TRUE(both->measurements_used[0]);
+  EXPECT_FALSE(both->measurements_used[1]);
+  EXPECT_FALSE(both->prior_rejected);
+  EXPECT_DOUBLE_EQ(both->roll_rad, only_right->roll_rad);  // as if never given
+  EXPECT_LT(both->covariance(0, 0), 0.5 * none->covariance(0, 0));
+  EXPECT_NEAR(both->roll_rad, 0.2 * kDeg, 3 * std::sqrt(both->covariance(1, 1)));
+  // Without the gate the wrong one drags the roll.
+  GroundFitOptions off;
+  off.prior_gate_chi2 = 0;
+  const auto trusting = GroundFitter(s.camera, s.T_vehicle_camera, off)
+                            .fit(f.observations, own, tracked, {right, wrong});
+  ASSERT_TRUE(trusting.ok());
+  EXPECT_GT(std::abs(trusting->roll_rad - 0.2 * kDeg), 0.4 * kDeg);
+}
+
 TEST(GroundFit, BadInputFailsWithAReason) {
   const MonoCamera s = paper_mono();
   const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);

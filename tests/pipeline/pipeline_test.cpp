@@ -610,6 +610,62 @@ TEST(ImageFolderSource, StampsImagesAndReportsBrokenOnes) {
 // The whole pipeline on simulated frames, with oracle stages (ground-truth boxes and
 // keypoints): checks the plumbing, the coordinate maps and the time treatment end to end.
 
+// Oracle stages for a simulated frame: the detector gives the labelled boxes of the upright,
+// unoccluded cones of each image, the keypoint stage their labelled keypoints.
+struct OracleStages {
+  core::Rig rig;
+  io::FrameRecord current;
+  const Pipeline* pipe = nullptr;  // for its detector views
+
+  const core::ImageLabels* labels_of(const std::string& cam) const {
+    const io::CameraRecord* r = current.camera(cam);
+    return r && r->labels ? &*r->labels : nullptr;
+  }
+
+  PipelineStages make() {
+    PipelineStages stages;
+    stages.detect = [this](const std::vector<cv::Mat>& images) {
+      std::vector<core::Result<std::vector<detect::Detection>>> out;
+      for (std::size_t i = 0; i < images.size(); ++i) {
+        // Which image is which: the stereo input is a crop of the (identity-rectified) left.
+        const cv::Mat& left = current.camera(rig.stereo.left)->image;
+        const DetectorView& sv = pipe->stereo_view();
+        const bool is_stereo =
+            images[i].rows == sv.height &&
+            cv::norm(images[i], left.rowRange(sv.y0, sv.y0 + sv.height), cv::NORM_INF) == 0;
+        const DetectorView& view = is_stereo ? sv : pipe->mono_view();
+        const core::ImageLabels* labels = labels_of(is_stereo ? rig.stereo.left : rig.mono);
+        std::vector<detect::Detection> dets;
+        if (labels)
+          for (const auto& l : labels->cones) {
+            if (l.occlusion > 0.2 || l.truncation > 0 || !l.upright) continue;
+            dets.push_back({l.cone_class, view.from_source(l.box), 0.9});
+          }
+        out.emplace_back(std::move(dets));
+      }
+      return out;
+    };
+    stages.keypoints = [this](const cv::Mat& image, const std::vector<core::Box>& boxes) {
+      EXPECT_EQ(image.cols, 1600);  // full resolution
+      std::vector<core::Result<keypoints::ConeKeypoints>> out;
+      for (const core::Box& b : boxes) {
+        const core::ConeLabel* best = nullptr;
+        for (const auto& l : labels_of(rig.mono)->cones)
+          if (core::iou(l.box, b) > 0.99) best = &l;
+        if (best == nullptr) {
+          out.emplace_back(core::fail("no label for this box"));
+          continue;
+        }
+        keypoints::ConeKeypoints k;
+        for (int i = 0; i < core::kNumKeypoints; ++i) k.points[i] = best->keypoints[i].pixel;
+        out.emplace_back(k);
+      }
+      return out;
+    };
+    return stages;
+  }
+};
+
 TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   sim::SimulatorOptions so;
   so.track.kind = sim::TrackKind::kAutocross;
@@ -618,66 +674,25 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   so.render_depth = false;
   sim::Simulator sim(core::default_rig(), so);
   const core::Rig& rig = sim.rig();
-
-  io::FrameRecord current;
-  Pipeline* pipe = nullptr;
-  auto labels_of = [&](const std::string& cam) -> const core::ImageLabels* {
-    const io::CameraRecord* r = current.camera(cam);
-    return r && r->labels ? &*r->labels : nullptr;
-  };
-  PipelineStages stages;
-  stages.detect = [&](const std::vector<cv::Mat>& images) {
-    std::vector<core::Result<std::vector<detect::Detection>>> out;
-    for (std::size_t i = 0; i < images.size(); ++i) {
-      // Which image is which: the stereo input is a crop of the (identity-rectified) left.
-      const cv::Mat& left = current.camera(rig.stereo.left)->image;
-      const DetectorView& sv = pipe->stereo_view();
-      const bool is_stereo =
-          images[i].rows == sv.height &&
-          cv::norm(images[i], left.rowRange(sv.y0, sv.y0 + sv.height), cv::NORM_INF) == 0;
-      const DetectorView& view = is_stereo ? sv : pipe->mono_view();
-      const core::ImageLabels* labels = labels_of(is_stereo ? rig.stereo.left : rig.mono);
-      std::vector<detect::Detection> dets;
-      if (labels)
-        for (const auto& l : labels->cones) {
-          if (l.occlusion > 0.2 || l.truncation > 0 || !l.upright) continue;
-          dets.push_back({l.cone_class, view.from_source(l.box), 0.9});
-        }
-      out.emplace_back(std::move(dets));
-    }
-    return out;
-  };
-  stages.keypoints = [&](const cv::Mat& image, const std::vector<core::Box>& boxes) {
-    EXPECT_EQ(image.cols, 1600);  // full resolution
-    std::vector<core::Result<keypoints::ConeKeypoints>> out;
-    for (const core::Box& b : boxes) {
-      const core::ConeLabel* best = nullptr;
-      for (const auto& l : labels_of(rig.mono)->cones)
-        if (core::iou(l.box, b) > 0.99) best = &l;
-      if (best == nullptr) {
-        out.emplace_back(core::fail("no label for this box"));
-        continue;
-      }
-      keypoints::ConeKeypoints k;
-      for (int i = 0; i < core::kNumKeypoints; ++i) k.points[i] = best->keypoints[i].pixel;
-      out.emplace_back(k);
-    }
-    return out;
-  };
+  OracleStages oracle{rig, {}, nullptr};
+  const io::FrameRecord& current = oracle.current;
+  auto labels_of = [&](const std::string& cam) { return oracle.labels_of(cam); };
+  const PipelineStages stages = oracle.make();
   PipelineOptions o;
   o.time.clock.min_samples = 2;  // four frames only: translate from the second on
-  o.mono.stereo_ground = true;   // off by default; exercised here
+  // Exact keypoints: the stereo cones' feet (~2 cm each) would pull the fit by their own noise
+  // (TheStereoPairsTiltsGoIntoTheGroundFitWhereTheConesAgree).
+  o.mono.stereo_cone_ground = false;
   Pipeline p(rig, o, stages);
-  pipe = &p;
+  oracle.pipe = &p;
   EXPECT_TRUE(p.mono_enabled());
   EXPECT_TRUE(p.stereo_enabled());
   EXPECT_EQ(p.mono_view().binning, 2);
   EXPECT_EQ(p.mono_view().height, p.stereo_view().height);  // one batch
 
-  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0, ground_frames = 0,
-      stereo_ground_frames = 0;
+  int mono_cones = 0, stereo_cones = 0, both = 0, checked = 0, mono_far = 0, ground_frames = 0;
   for (int i = 0; i < so.frames; ++i) {
-    current = io::frame_record_from_sim(sim.frame(i), rig);
+    oracle.current = io::frame_record_from_sim(sim.frame(i), rig);
     const auto r = p.process(current);
     ASSERT_TRUE(r.ok()) << r.error().message;
     EXPECT_EQ(r->stamp_ns, current.stereo_stamp_ns);
@@ -697,10 +712,10 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
       EXPECT_NEAR(r->ground_roll_rad, rpy(0), 0.3 * M_PI / 180);
       ++ground_frames;
       EXPECT_TRUE(frame_to_json(*r).contains("ground"));
-      // With the road's tilt from the stereo pair (a textured road) the pitch is pinned far
-      // tighter than 1 px of assumed keypoint noise on a few cones allows.
+      // Where the road's tilt from the stereo pair went in, the pitch stays pinned. (Here a
+      // large block stands beside the road and puts the road's roll 1.4-1.9 degrees off, 6-8
+      // of its sigmas: the exact cones contradict it and the fit leaves it out.)
       if (r->ground_from_stereo) {
-        ++stereo_ground_frames;
         EXPECT_NEAR(r->ground_pitch_rad, rpy(1), 0.1 * M_PI / 180);
         EXPECT_TRUE(frame_to_json(*r)["ground"]["from_stereo"].get<bool>());
       }
@@ -745,7 +760,47 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
   EXPECT_GT(p.time_statistics().mono_kept, 0);
   EXPECT_GT(mono_far, 0);  // the range rule was exercised
   EXPECT_GT(ground_frames, 0);
-  EXPECT_GT(stereo_ground_frames, 0);
+}
+
+TEST(Pipeline, TheStereoPairsTiltsGoIntoTheGroundFitWhereTheConesAgree) {
+  // A textured road with cones on both sides (seed 17): the road's tilt and the stereo cones'
+  // feet both go into the ground fit (defaults). A foot's height is good to ~2 cm and the
+  // cones span ~10 m ahead and a few metres across, so their tilt is good to ~0.1 degree of
+  // pitch and ~0.4 of roll; the road's to 0.05 / 0.2; the exact mono cones, weighed at 1 px of
+  // assumed noise, to ~0.1 / 0.15. The fit lies within 0.2 / 0.5 degrees of the truth.
+  sim::SimulatorOptions so;
+  so.track.kind = sim::TrackKind::kAutocross;
+  so.seed = 17;
+  so.frames = 4;
+  so.render_depth = false;
+  sim::Simulator sim(core::default_rig(), so);
+  OracleStages oracle{sim.rig(), {}, nullptr};
+  PipelineOptions o;
+  o.time.clock.min_samples = 2;
+  Pipeline p(sim.rig(), o, oracle.make());
+  oracle.pipe = &p;
+  int road = 0, feet = 0;
+  for (int i = 0; i < so.frames; ++i) {
+    oracle.current = io::frame_record_from_sim(sim.frame(i), sim.rig());
+    const auto r = p.process(oracle.current);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    if (r->ground_cones == 0) continue;
+    const core::Vec3 rpy =
+        core::rpy_from_rotation(oracle.current.vehicle->T_world_vehicle.linear());
+    EXPECT_NEAR(r->ground_pitch_rad, rpy(1), 0.2 * M_PI / 180) << "frame " << i;
+    EXPECT_NEAR(r->ground_roll_rad, rpy(0), 0.5 * M_PI / 180) << "frame " << i;
+    const nlohmann::json j = frame_to_json(*r);
+    EXPECT_EQ(j["ground"]["from_stereo"].get<bool>(), r->ground_from_stereo);
+    EXPECT_EQ(j["ground"]["from_stereo_cones"].get<bool>(), r->ground_from_stereo_cones);
+    road += r->ground_from_stereo;
+    feet += r->ground_from_stereo_cones;
+    // The fit waited for the stereo cones: they are in the frame's result.
+    if (r->ground_from_stereo_cones) {
+      EXPECT_GE(r->stereo.size(), 3u);
+    }
+  }
+  EXPECT_GT(road, 0);
+  EXPECT_GT(feet, 0);
 }
 
 TEST(Pipeline, WithoutAKeypointModelTheMonoPipelineIsOffAndSaysSo) {

@@ -1,6 +1,6 @@
 // Scope: stereo — the ground's tilt from the disparity of the road (GroundPlaneEstimator):
 // analytic planes with noise and objects on them, rendered frames against the simulator's true
-// body attitude, bad input.
+// body attitude, bad input; the tilt from the stereo cones' feet (ground_tilt_from_cones).
 #include "conesight/stereo/ground_plane.h"
 
 #include <gtest/gtest.h>
@@ -182,6 +182,79 @@ TEST(StereoGround, BadInputFailsWithAMessage) {
   EXPECT_THROW(s.make(o), std::invalid_argument);
   EXPECT_THROW(GroundPlaneEstimator(s.rect.rectified_camera(), 0.0, s.rect.T_vehicle_rectified()),
                std::invalid_argument);
+}
+
+// The feet of cones on the ground tilted by (pitch, roll), shifted by a common offset, each
+// height with the options' own noise.
+std::vector<core::Vec3> feet_on(double pitch, double roll, double offset, int n, core::Rng& rng,
+                                const ConeGroundOptions& o = {}) {
+  const core::Vec3 normal = core::rotation_from_rpy(roll, pitch, 0).row(2).transpose();
+  std::vector<core::Vec3> feet;
+  for (int i = 0; i < n; ++i) {
+    const double x = rng.uniform(4, 20), y = rng.uniform(-4, 4);
+    // On the plane n . p = 0: z = -(n_x x + n_y y) / n_z.
+    const double z = -(normal.x() * x + normal.y() * y) / normal.z();
+    const double sigma = o.height_sigma_m + o.height_sigma_per_m * std::hypot(x, y);
+    feet.emplace_back(x, y, z + offset + rng.normal(0, sigma));
+  }
+  return feet;
+}
+
+TEST(ConeGround, TheTiltFromConesFeetIsUnbiasedWithinItsCovariance) {
+  // 400 frames of 8 cones, tilts up to 2 degrees, a common offset of 2 cm rms: the squared
+  // Mahalanobis error (2 dof) averages 2 for an exact covariance; the chi-square scaling
+  // (never below 1) and the floors make it a little smaller, never larger.
+  core::Rng rng(31);
+  double d2_sum = 0, pitch_bias = 0;
+  const int trials = 400;
+  for (int t = 0; t < trials; ++t) {
+    const double pitch = rng.uniform(-2, 2) * kDeg, roll = rng.uniform(-2, 2) * kDeg;
+    const auto g = ground_tilt_from_cones(feet_on(pitch, roll, rng.normal(0, 0.02), 8, rng));
+    ASSERT_TRUE(g.ok()) << g.error().message;
+    EXPECT_GE(g->points, 7);  // the 3-sigma gate takes a good foot now and then
+    const core::Vec2 e(g->pitch_rad - pitch, g->roll_rad - roll);
+    d2_sum += e.dot(g->covariance.ldlt().solve(e));
+    pitch_bias += e(0);
+  }
+  EXPECT_GT(d2_sum / trials, 1.0);
+  EXPECT_LT(d2_sum / trials, 2.4);
+  EXPECT_LT(std::abs(pitch_bias / trials), 0.02 * kDeg);
+}
+
+TEST(ConeGround, AFootOffTheGroundIsLeftOut) {
+  core::Rng rng(32);
+  auto feet = feet_on(1.0 * kDeg, -0.5 * kDeg, 0.0, 9, rng);
+  const auto clean = ground_tilt_from_cones(feet);
+  ASSERT_TRUE(clean.ok());
+  feet[3].z() += 0.3;  // a cone on a kerb, or a cluster on the cone behind
+  const auto g = ground_tilt_from_cones(feet);
+  ASSERT_TRUE(g.ok()) << g.error().message;
+  EXPECT_EQ(g->points, 8);
+  EXPECT_LT(std::abs(g->pitch_rad - 1.0 * kDeg), 3 * std::sqrt(g->covariance(0, 0)));
+  EXPECT_LT(std::abs(g->roll_rad + 0.5 * kDeg), 3 * std::sqrt(g->covariance(1, 1)));
+}
+
+TEST(ConeGround, TooFewOrCollinearConesFailWithAMessage) {
+  core::Rng rng(33);
+  auto two = feet_on(0, 0, 0, 2, rng);
+  const auto g2 = ground_tilt_from_cones(two);
+  ASSERT_FALSE(g2.ok());
+  EXPECT_NE(g2.error().message.find("fewer than 3"), std::string::npos) << g2.error().message;
+  // Out of range or not finite: not counted.
+  auto far = feet_on(0, 0, 0, 2, rng);
+  far.emplace_back(40, 0, 0);
+  far.emplace_back(std::nan(""), 1, 0);
+  EXPECT_FALSE(ground_tilt_from_cones(far).ok());
+  // In one line straight ahead: nothing says the roll.
+  std::vector<core::Vec3> line{{5, 0, 0}, {8, 0, 0.01}, {12, 0, 0}, {16, 0, -0.01}};
+  const auto gl = ground_tilt_from_cones(line);
+  ASSERT_FALSE(gl.ok());
+  EXPECT_NE(gl.error().message.find("line"), std::string::npos) << gl.error().message;
+  ConeGroundOptions bad;
+  bad.height_sigma_m = 0;
+  const auto gb = ground_tilt_from_cones(feet_on(0, 0, 0, 6, rng), bad);
+  ASSERT_FALSE(gb.ok());
+  EXPECT_NE(gb.error().message.find("height_sigma_m"), std::string::npos);
 }
 
 }  // namespace

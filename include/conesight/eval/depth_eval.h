@@ -52,6 +52,11 @@ struct DepthEvalOptions {
   /// "without_stereo_ground". On by default, as in the pipeline (docs/localization.md).
   bool stereo_ground = true;
   stereo::GroundPlaneOptions ground_plane;
+  /// Sharpen it also with the tilt of the plane the stereo cones' feet trace
+  /// (stereo::ground_tilt_from_cones over the frame's stereo estimates), as the pipeline does
+  /// with `mono.stereo_cone_ground`; also left out of "without_stereo_ground".
+  bool stereo_cone_ground = true;
+  stereo::ConeGroundOptions cone_ground;
   stereo::DisparityOptions disparity;
   stereo::ClusterOptions cluster;
 
@@ -98,6 +103,8 @@ struct TiltRecord {
 struct GroundFitRecord : TiltRecord {
   int cones = 0;
   bool prior_rejected = false;  ///< the tracked prior was dropped (`prior_gate_chi2`)
+  /// Stereo tilts (the road's, the cones') the frame's cones contradicted and the fit left out.
+  int stereo_tilts_rejected = 0;
 };
 
 /// One frame's stereo ground (stereo::GroundPlaneEstimator::refine).
@@ -115,6 +122,10 @@ struct DepthEvalReport {
   std::vector<StereoGroundRecord> stereo_ground_frames;
   int stereo_ground_failed = 0;
   std::vector<std::string> stereo_ground_failure_examples;
+  /// The stereo cones' ground (stereo::ground_tilt_from_cones) of each frame, and its failures.
+  std::vector<StereoGroundRecord> cone_ground_frames;
+  int cone_ground_failed = 0;
+  std::vector<std::string> cone_ground_failure_examples;
   /// Frames whose ground fit failed (their cones keep their own estimates) and succeeded.
   int ground_fits_failed = 0, ground_fits = 0;
   std::vector<GroundFitRecord> ground_fit_frames;

@@ -48,8 +48,10 @@ struct GroundFitOptions {
   /// squared Mahalanobis distance between the prior and the cones' own tilt, 2 degrees of
   /// freedom, above this — is dropped and the frame fitted again with the static prior: the
   /// body's attitude can jump faster than the tracker's random walk allows (a kerb strike, a
-  /// hard braking onset), and that frame then trusts its own cones. 9.21: 1 % of consistent
-  /// frames refitted. 0 = off.
+  /// hard braking onset), and that frame then trusts its own cones. So is a measurement of the
+  /// frame's tilt given to the fit (the stereo pair's) that the cones contradict: a faint road
+  /// beside a large object put the road's tilt 1.3 degrees off in roll, beyond its sigma.
+  /// 9.21: 1 % of consistent frames refitted, per test. 0 = off.
   double prior_gate_chi2 = 9.21;
   /// How fast the tilt may change between frames, for `GroundTracker`: a random walk of this
   /// many degrees per square root of a second (braking pitches the body by ~2 degrees within
@@ -72,6 +74,9 @@ struct GroundFit {
   /// The tracked prior disagreed with the cones (`prior_gate_chi2`) and the fit is the one
   /// with the static prior.
   bool prior_rejected = false;
+  /// One per measurement given to the fit, in order: false where the cones contradicted it
+  /// (`prior_gate_chi2`) and it was left out.
+  std::vector<bool> measurements_used;
   /// One per input cone, in input order: on the plane where `on_ground[i]`, otherwise the
   /// input estimate unchanged (it could not be re-solved).
   std::vector<ConeEstimate> cones;
@@ -106,12 +111,18 @@ class GroundFitter {
   /// start of the solve). All valid keypoints are used, the retry's dropped one too: the
   /// Huber loss handles outliers at least as well as the retry's choice, which at long range is
   /// often a noisy inlier. `prior` is the tilt before this frame (from `GroundTracker`; by
-  /// default zero with `prior_sigma_deg`). Fails when the sizes differ, fewer than
+  /// default zero with `prior_sigma_deg`). `measured` are this frame's own measurements of the
+  /// tilt, independent of its cones and of each other (the stereo pair's road, the stereo
+  /// cones' feet): they sharpen the prior (`fuse_tilt`). With `prior_gate_chi2`, each
+  /// measurement that the cones' own tilt contradicts is left out, then the tracked prior if
+  /// the cones and the measurements kept contradict it, and the frame is fitted again without
+  /// them (`prior_rejected`, `measurements_used`). Fails when the sizes differ, fewer than
   /// `min_cones` cones can be used, the solve diverges or ends beyond `max_tilt_deg`; the
   /// caller then keeps the per-cone estimates.
   core::Result<GroundFit> fit(const std::vector<ConeObservation>& observations,
                               const std::vector<ConeEstimate>& estimates,
-                              const GroundPrior& prior = {}) const;
+                              const GroundPrior& prior = {},
+                              const std::vector<GroundPrior>& measured = {}) const;
 
   const GroundFitOptions& options() const { return options_; }
 

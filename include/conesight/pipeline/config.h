@@ -86,6 +86,11 @@ struct MonoPipelineOptions {
   /// refused (`stereo.ground.min_texture_ratio`) and keep the cones' own fit
   /// (docs/localization.md).
   bool stereo_ground = true;
+  /// Lean it also on the tilt of the plane the frame's stereo cones' feet trace
+  /// (`stereo.cone_ground`; on every road, textured or not): the ground fit then waits for the
+  /// stereo cones, which run beside it on the other core. On twelve rendered recordings it
+  /// pinned the tilt where the road could not (docs/localization.md).
+  bool stereo_cone_ground = true;
   /// Where the stereo camera sees a cone, mono serves it up to this distance from the mono
   /// camera (fused with stereo there) and stereo alone beyond: measured, mono is worse than
   /// stereo everywhere and above 0.3 m mean error beyond 8 m with oracle keypoints
@@ -126,9 +131,10 @@ struct StereoPipelineOptions {
     return d;
   }();
   stereo::ClusterOptions cluster;
-  stereo::GroundPlaneOptions ground;  ///< the road's tilt, for mono.stereo_ground
-  double max_range_m = 30.0;          ///< stereo landmarks beyond this are discarded, m
-  double min_box_height_px = 5.0;     ///< smaller boxes are not clustered, stereo-left pixels
+  stereo::GroundPlaneOptions ground;      ///< the road's tilt, for mono.stereo_ground
+  stereo::ConeGroundOptions cone_ground;  ///< the cones' feet's tilt, for mono.stereo_cone_ground
+  double max_range_m = 30.0;              ///< stereo landmarks beyond this are discarded, m
+  double min_box_height_px = 5.0;         ///< smaller boxes are not clustered, stereo-left pixels
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };

@@ -94,6 +94,8 @@ struct FrameResult {
   double ground_pitch_rad = 0, ground_roll_rad = 0;
   /// The stereo pair's road tilt went into that fit (mono.stereo_ground, a textured road).
   bool ground_from_stereo = false;
+  /// The stereo cones' tilt went into it (mono.stereo_cone_ground, enough stereo cones).
+  bool ground_from_stereo_cones = false;
   /// Why mono boxes gave no cone: "small" (below min_box_height_px), "keypoints" (keypoint
   /// stage failed), "pnp" (no pose), "reprojection" (above max_reprojection_px),
   /// "implausible" (tilted or below ground), "range" (beyond outside_stereo_max_range_m),

@@ -138,4 +138,47 @@ class GroundPlaneEstimator {
   GroundPlaneOptions options_;
 };
 
+/// Options of `ground_tilt_from_cones`.
+struct ConeGroundOptions {
+  /// Only cones this far ahead decide the tilt, m (as the mono ground fit: the ground is flat
+  /// near the car, and far cones' feet are the least certain).
+  double min_range_m = 3.0;
+  double max_range_m = 25.0;
+  int min_cones = 3;  ///< fewer cones in range than this (after the gate): no tilt
+  /// A foot's height error, m: `height_sigma_m + height_sigma_per_m * range`. Measured on
+  /// rendered recordings with 5 % box jitter (seeds 77, 6262): 1-1.5 cm at 4-12 m, 2-3 cm at
+  /// 14-24 m around a common offset of about -2 cm, which the fit's free offset takes.
+  double height_sigma_m = 0.01;
+  double height_sigma_per_m = 0.001;
+  /// The feet's common offset from the calibrated ground (the boxes' bottom edges, the camera
+  /// height's calibration): zero within this, m. It lets few cones say something and keeps
+  /// many from being pulled by it.
+  double offset_sigma_m = 0.05;
+  /// Feet farther from the plane than this many of their sigmas are left out, worst first
+  /// (a cone on a kerb, a stack, a wrong cluster).
+  double gate_sigma = 3.0;
+  double max_tilt_deg = 5.0;  ///< tilts beyond this are rejected
+  /// Added to the standard deviations in quadrature, degrees: what the feet share and the
+  /// fit cannot see (the boxes' bottom edges, the rig's calibration).
+  double pitch_floor_deg = 0.02;
+  double roll_floor_deg = 0.05;
+
+  /// Empty when valid, otherwise "key: reason".
+  std::string validate() const;
+};
+
+/// The ground's tilt (pitch, roll; the convention of `GroundPlaneEstimate`) from the feet of the
+/// cones the stereo pair localised (`StereoConeEstimate::p_cone_in_vehicle`, vehicle frame, m).
+/// Why: the cones stand on the road, so their feet trace its plane wherever the road itself is
+/// too smooth for `GroundPlaneEstimator::refine`; a foot's height error is ~2 cm at 10 m
+/// (the box's bottom edge and the cluster's lowest points), against the mono fit's ~5 cm.
+/// Weighted least squares of z = a x + b y + c with c free (the feet share an offset: the
+/// boxes' bottom edges, the calibrated camera height), gated at `gate_sigma`; the covariance
+/// is the formal one, scaled up by the reduced chi-square when that is above 1, plus the
+/// floors. `points` is the number of cones used, `rms_m` their heights' RMS residual. Fails
+/// with a message for fewer than `min_cones` cones in range (or left after the gate), cones all
+/// in a line (no tilt across it), or a tilt beyond `max_tilt_deg`.
+core::Result<GroundPlaneEstimate> ground_tilt_from_cones(
+    const std::vector<core::Vec3>& feet_in_vehicle, const ConeGroundOptions& options = {});
+
 }  // namespace conesight::stereo
