@@ -255,6 +255,21 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                               ? core::rpy_from_rotation(frame->vehicle->T_world_vehicle.linear())
                               : Vec3::Zero();
 
+    // A stereo tilt of this frame into the report (or its failure); the estimate when there is
+    // one.
+    auto record_tilt =
+        [&](const core::Result<stereo::GroundPlaneEstimate>& g,
+            std::vector<StereoGroundRecord>& frames, int& failed,
+            std::vector<std::string>& examples) -> std::optional<stereo::GroundPlaneEstimate> {
+      if (!g.ok()) {
+        ++failed;
+        if (examples.size() < kMaxFailureExamples) examples.push_back(g.error().message);
+        return std::nullopt;
+      }
+      frames.push_back(tilt_record(frame->index, *g, frame->vehicle.has_value(), true_rpy));
+      return *g;
+    };
+
     // The stereo pair first: its disparity gives the stereo cones and the ground the mono fit
     // leans on.
     const bool stereo_here = left_rec && right_rec && left_rec->labels && left_rec->delivered &&
@@ -280,16 +295,9 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         // and is not used).
         const core::TimeNs stamp = frame->stereo_stamp_ns;
         const Vec2 start = o.ground_tracking ? tracker.prior(stamp).pitch_roll : Vec2::Zero();
-        const auto g = stereo_ground.refine(l_img, r_img, start, stereo_boxes);
-        if (g.ok()) {
-          ground_seen = *g;
-          report.stereo_ground_frames.push_back(
-              tilt_record(frame->index, *g, frame->vehicle.has_value(), true_rpy));
-        } else {
-          ++report.stereo_ground_failed;
-          if (report.stereo_ground_failure_examples.size() < kMaxFailureExamples)
-            report.stereo_ground_failure_examples.push_back(g.error().message);
-        }
+        ground_seen = record_tilt(stereo_ground.refine(l_img, r_img, start, stereo_boxes),
+                                  report.stereo_ground_frames, report.stereo_ground_failed,
+                                  report.stereo_ground_failure_examples);
       }
     }
 
@@ -331,18 +339,10 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
       }
     }
     std::optional<stereo::GroundPlaneEstimate> cone_ground_seen;
-    if (o.stereo_cone_ground && o.ground_fit && stereo_here && disparity->ok()) {
-      const auto g = stereo::ground_tilt_from_cones(stereo_feet, o.cone_ground);
-      if (g.ok()) {
-        cone_ground_seen = *g;
-        report.cone_ground_frames.push_back(
-            tilt_record(frame->index, *g, frame->vehicle.has_value(), true_rpy));
-      } else {
-        ++report.cone_ground_failed;
-        if (report.cone_ground_failure_examples.size() < kMaxFailureExamples)
-          report.cone_ground_failure_examples.push_back(g.error().message);
-      }
-    }
+    if (o.stereo_cone_ground && o.ground_fit && stereo_here && disparity->ok())
+      cone_ground_seen = record_tilt(stereo::ground_tilt_from_cones(stereo_feet, o.cone_ground),
+                                     report.cone_ground_frames, report.cone_ground_failed,
+                                     report.cone_ground_failure_examples);
 
     if (mono_rec && mono_rec->labels && mono_rec->delivered) {
       // The network's keypoints for all scorable cones of the frame, in one batch.

@@ -46,6 +46,8 @@ struct StereoOutput {
   std::map<std::string, int> rejected;
   std::vector<std::string> warnings;
   double disparity_ms = 0, cluster_ms = 0;
+  std::optional<stereo::GroundPlaneEstimate> road;  ///< the road's tilt (mono.stereo_ground)
+  double road_ms = 0;
 };
 
 }  // namespace
@@ -72,8 +74,11 @@ struct Pipeline::Impl {
   std::unique_ptr<stereo::GroundPlaneEstimator> stereo_ground;
 
   void plan_views();
+  /// The disparity, then each box's cone, then (with `road_start`, the tracked tilt) the road's
+  /// tilt: all on the stereo thread.
   StereoOutput run_stereo(const cv::Mat& left, const cv::Mat& right,
-                          std::shared_future<std::vector<detect::Detection>> boxes) const;
+                          std::shared_future<std::vector<detect::Detection>> boxes,
+                          std::optional<core::Vec2> road_start) const;
 };
 
 void Pipeline::Impl::plan_views() {
@@ -121,9 +126,9 @@ void Pipeline::Impl::plan_views() {
                     fixed(stereo_row) + ")");
 }
 
-StereoOutput Pipeline::Impl::run_stereo(
-    const cv::Mat& left, const cv::Mat& right,
-    std::shared_future<std::vector<detect::Detection>> boxes) const {
+StereoOutput Pipeline::Impl::run_stereo(const cv::Mat& left, const cv::Mat& right,
+                                        std::shared_future<std::vector<detect::Detection>> boxes,
+                                        std::optional<core::Vec2> road_start) const {
   StereoOutput out;
   const auto t0 = Clock::now();
   const auto disparity = sgm->compute(left, right);
@@ -164,6 +169,15 @@ StereoOutput Pipeline::Impl::run_stereo(
     out.cones.push_back(std::move(m));
   }
   out.cluster_ms = ms_since(t1);
+  if (road_start && stereo_ground) {
+    // Here, after the cones, not on the main thread beside the disparity: run there it slowed
+    // the disparity by 8 ms (p50 +8 ms against +0.7 ms for the cones' feet alone, `conesight
+    // bench`, 2026-12-17).
+    const auto t2 = Clock::now();
+    if (auto g = stereo_ground->refine(left, right, *road_start, frame_boxes); g.ok())
+      out.road = *g;
+    out.road_ms = ms_since(t2);
+  }
   return out;
 }
 
@@ -322,8 +336,12 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
   std::future<StereoOutput> stereo_task;
   if (stereo_ok) {
     const auto launch = m.options.threads >= 2 ? std::launch::async : std::launch::deferred;
-    stereo_task = std::async(launch, [&m, &left, &right, stereo_boxes_future] {
-      return m.run_stereo(left, right, stereo_boxes_future);
+    // The road's tilt is wanted where the mono ground fit runs: a mono image, a tracker.
+    std::optional<core::Vec2> road_start;
+    if (m.stereo_ground && m.ground_tracker && mono_image != nullptr)
+      road_start = m.ground_tracker->prior(frame.stereo_stamp_ns).pitch_roll;
+    stereo_task = std::async(launch, [&m, &left, &right, stereo_boxes_future, road_start] {
+      return m.run_stereo(left, right, stereo_boxes_future, road_start);
     });
   }
 
@@ -361,24 +379,10 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
   const std::vector<detect::Detection> mono_dets = detections_of(mono_slot, "mono");
   r.mono_detections = static_cast<int>(mono_dets.size());
 
-  // The road's tilt from the stereo pair, for the mono ground fit: the direct fit from the
-  // tracked tilt runs here, beside the disparity on the other core, not after it (waiting for
-  // the disparity added its 5-8 ms to the frame's latency).
-  std::optional<stereo::GroundPlaneEstimate> stereo_ground_seen;
-  if (m.stereo_ground && m.ground_tracker && stereo_ok && mono_image != nullptr &&
-      !mono_dets.empty()) {
-    const auto t_ground = Clock::now();
-    std::vector<core::Box> boxes;
-    for (const detect::Detection& d : stereo_dets) boxes.push_back(m.stereo_view.to_source(d.box));
-    const auto g = m.stereo_ground->refine(
-        left, right, m.ground_tracker->prior(frame.stereo_stamp_ns).pitch_roll, boxes);
-    if (g.ok()) stereo_ground_seen = *g;
-    r.timing.ground = ms_since(t_ground);
-  }
-
   // The stereo thread's cones, once: the mono ground fit waits for them when it leans on
   // their feet (mono.stereo_cone_ground), else the frame's end does.
   bool stereo_joined = false;
+  std::optional<stereo::GroundPlaneEstimate> stereo_ground_seen;  // the road's tilt
   auto join_stereo = [&] {
     if (stereo_joined || !stereo_task.valid()) return;
     stereo_joined = true;
@@ -388,6 +392,8 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
       r.stereo_rejected = std::move(s.rejected);
       r.timing.disparity = s.disparity_ms;
       r.timing.cluster = s.cluster_ms;
+      r.timing.ground = s.road_ms;
+      stereo_ground_seen = s.road;
       for (auto& w : s.warnings) r.warnings.push_back(std::move(w));
     } catch (const std::exception& e) {
       r.warnings.push_back(std::string("stereo: ") + e.what());
@@ -453,12 +459,14 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
         measured.push_back({core::Vec2(g.pitch_rad, g.roll_rad), g.covariance});
         return static_cast<int>(measured.size()) - 1;
       };
-      const int road = stereo_ground_seen ? add(*stereo_ground_seen) : -1;
-      int from_cones = -1;
-      if (m.options.mono.stereo_cone_ground && stereo_task.valid()) {
+      if ((m.stereo_ground || m.options.mono.stereo_cone_ground) && stereo_task.valid()) {
         const auto t_wait = Clock::now();
         join_stereo();
         stereo_wait_ms = ms_since(t_wait);
+      }
+      const int road = stereo_ground_seen ? add(*stereo_ground_seen) : -1;
+      int from_cones = -1;
+      if (m.options.mono.stereo_cone_ground && stereo_joined) {
         std::vector<core::Vec3> feet;
         for (const ConeMeasurement& c : r.stereo) feet.push_back(c.p_cone_in_vehicle);
         if (const auto g = stereo::ground_tilt_from_cones(feet, m.options.stereo.cone_ground);

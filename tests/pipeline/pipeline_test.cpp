@@ -666,12 +666,18 @@ struct OracleStages {
   }
 };
 
-TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
+// Four frames of an autocross from standstill, without depth.
+sim::SimulatorOptions four_frames(std::uint64_t seed) {
   sim::SimulatorOptions so;
   so.track.kind = sim::TrackKind::kAutocross;
-  so.seed = 11;
+  so.seed = seed;
   so.frames = 4;
   so.render_depth = false;
+  return so;
+}
+
+TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
+  const sim::SimulatorOptions so = four_frames(11);
   sim::Simulator sim(core::default_rig(), so);
   const core::Rig& rig = sim.rig();
   OracleStages oracle{rig, {}, nullptr};
@@ -768,11 +774,7 @@ TEST(Pipeline, TheStereoPairsTiltsGoIntoTheGroundFitWhereTheConesAgree) {
   // cones span ~10 m ahead and a few metres across, so their tilt is good to ~0.1 degree of
   // pitch and ~0.4 of roll; the road's to 0.05 / 0.2; the exact mono cones, weighed at 1 px of
   // assumed noise, to ~0.1 / 0.15. The fit lies within 0.2 / 0.5 degrees of the truth.
-  sim::SimulatorOptions so;
-  so.track.kind = sim::TrackKind::kAutocross;
-  so.seed = 17;
-  so.frames = 4;
-  so.render_depth = false;
+  const sim::SimulatorOptions so = four_frames(17);
   sim::Simulator sim(core::default_rig(), so);
   OracleStages oracle{sim.rig(), {}, nullptr};
   PipelineOptions o;

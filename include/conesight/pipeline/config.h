@@ -80,10 +80,10 @@ struct MonoPipelineOptions {
   bool ground_fit = true;
   mono::GroundFitOptions ground;  ///< its keypoint_sigma_px is pnp.keypoint_sigma_px
   /// Lean the ground fit on the tilt of the road the stereo pair sees (`stereo.ground`, where
-  /// the road has texture for its direct fit, run beside the disparity): on the rendered
-  /// recordings it pinned the pitch to 0.02-0.06 degrees against the cones' 0.09-0.13 and
-  /// halved the mono error at 8-10 m where the road is textured; weakly textured roads are
-  /// refused (`stereo.ground.min_texture_ratio`) and keep the cones' own fit
+  /// the road has texture for its direct fit, run on the stereo thread after the clustering):
+  /// on the rendered recordings it pinned the pitch to 0.02-0.06 degrees against the cones'
+  /// 0.09-0.13 and halved the mono error at 8-10 m where the road is textured; weakly textured
+  /// roads are refused (`stereo.ground.min_texture_ratio`) and keep the cones' own fit
   /// (docs/localization.md).
   bool stereo_ground = true;
   /// Lean it also on the tilt of the plane the frame's stereo cones' feet trace
