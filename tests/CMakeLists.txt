@@ -12,6 +12,8 @@ foreach(component core sim io sync mono stereo keypoints detect eval train pipel
   if(TEST_SOURCES AND TARGET conesight_${component})
     conesight_add_test(${component}_tests SOURCES ${TEST_SOURCES}
       DEPENDS conesight::${component} ${TEST_EXTRA_${component}})
+    # tests/support: helpers the tests share (scratch directories).
+    target_include_directories(${component}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   endif()
 endforeach()
 # The training tests reach the loss and the network (libtorch) through the internal headers.

@@ -4,25 +4,20 @@
 #include "conesight/detect/detector.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 
 #include "conesight/detect/network.h"
 #include "conesight/train/detector_training.h"
+#include "support/scratch.h"
 
 namespace conesight::detect {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_detector_test_" + std::to_string(getpid())) / name;
-  fs::create_directories(p.parent_path());
-  return p;
-}
+fs::path scratch(const std::string& name) { return testing::scratch_file("detector/" + name); }
 
 TEST(Network, PresetsAreValidAndRoundTripThroughJson) {
   for (const std::string name : {"compact", "yolov3", "tiny"}) {

@@ -3,7 +3,6 @@
 #include "conesight/io/keypoint_dataset.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -12,6 +11,7 @@
 #include "conesight/core/cone.h"
 #include "conesight/core/rig.h"
 #include "conesight/sim/simulator.h"
+#include "support/scratch.h"
 
 namespace conesight::io {
 namespace {
@@ -19,13 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using Points = std::array<core::Vec2, core::kNumKeypoints>;
 
-fs::path scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_kp_test_" + std::to_string(getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path scratch(const std::string& name) { return testing::scratch_dir("kp/" + name); }
 
 // A cone's 7 keypoints in canonical order, upright, apex at (50, 10).
 Points upright() {

@@ -4,25 +4,19 @@
 #include "conesight/keypoints/keypoint_detector.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 
 #include "conesight/keypoints/heatmap.h"
+#include "support/scratch.h"
 
 namespace conesight::keypoints {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_keypoints_test_" + std::to_string(getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path scratch(const std::string& name) { return testing::scratch_dir("keypoints/" + name); }
 
 TEST(KeypointNetworkConfig, ValidatesAndCountsItsCost) {
   KeypointNetworkConfig c;

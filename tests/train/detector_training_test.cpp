@@ -4,7 +4,6 @@
 #include "conesight/train/detector_training.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -18,6 +17,7 @@
 #include "conesight/eval/detection_metrics.h"
 #include "conesight/io/dataset_prepare.h"
 #include "detect/yolo_net.h"
+#include "support/scratch.h"
 #include "train/detector_loss.h"
 
 namespace conesight::train {
@@ -25,13 +25,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_train_test_" + std::to_string(getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path scratch(const std::string& name) { return testing::scratch_dir("train/" + name); }
 
 // A YOLO dataset of n W x H images with 2-3 cone-like triangles each (blue, yellow, orange).
 fs::path write_dataset(const std::string& name, int n, int w, int h, std::uint64_t seed) {

@@ -4,7 +4,6 @@
 #include "conesight/train/keypoint_training.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -15,19 +14,14 @@
 #include "conesight/core/random.h"
 #include "conesight/core/result.h"
 #include "conesight/eval/keypoint_metrics.h"
+#include "support/scratch.h"
 
 namespace conesight::train {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_kptrain_test_" + std::to_string(getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path scratch(const std::string& name) { return testing::scratch_dir("kptrain/" + name); }
 
 /// Writes `n` crops of a drawn cone (a yellow trapezoid with a black stripe, at a random place
 /// and size) and their 7 keypoints as a RektNet CSV dataset.
