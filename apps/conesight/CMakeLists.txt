@@ -32,6 +32,10 @@ if(CONESIGHT_ENABLE_TESTS)
     --out ${smoke}/never)
   set_tests_properties(cli.simulate.unknown_track PROPERTIES
     PASS_REGULAR_EXPRESSION "^conesight: error: --track: unknown track 'nowhere'")
+  add_test(NAME cli.simulate.start_speed_above_top COMMAND conesight simulate --speed 10
+    --start-speed 12 --out ${smoke}/never)
+  set_tests_properties(cli.simulate.start_speed_above_top PROPERTIES
+    PASS_REGULAR_EXPRESSION "^conesight: error: --start-speed 12.* above the car's top speed of 10")
   add_test(NAME cli.dataset.yolo COMMAND conesight dataset export --recording ${smoke}/rec_a
     --format yolo --out ${smoke}/yolo --force)
   add_test(NAME cli.dataset.keypoints COMMAND conesight dataset export

@@ -11,6 +11,7 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <sstream>
 
 #include "commands.h"
 #include "conesight/core/rig.h"
@@ -71,7 +72,15 @@ sim::SimulatorOptions simulator_options(const SimulateFlags& f) {
   o.seed = f.seed;
   o.frames = f.frames;
   if (f.speed) o.drive.max_speed = *f.speed;
-  if (f.start_speed) o.drive.start_speed = *f.start_speed;
+  if (f.start_speed) {
+    if (*f.start_speed > o.drive.max_speed) {
+      std::ostringstream why;
+      why << "--start-speed " << *f.start_speed << " m/s is above the car's top speed of "
+          << o.drive.max_speed << " m/s (--speed)";
+      throw UserError(why.str());
+    }
+    o.drive.start_speed = *f.start_speed;
+  }
   if (f.knocked_probability) {
     // Leaning cones keep their share; knocked-over ones take theirs from the upright ones.
     o.world.knocked_probability = *f.knocked_probability;
