@@ -50,6 +50,13 @@ struct StereoOutput {
   double road_ms = 0;
 };
 
+/// What the stereo thread waits for after its disparity: the detector's stereo boxes, and
+/// whether this frame's mono ground fit will want the road's tilt (it has mono cones).
+struct StereoWork {
+  std::vector<detect::Detection> boxes;
+  bool road_wanted = false;
+};
+
 }  // namespace
 
 struct Pipeline::Impl {
@@ -74,10 +81,10 @@ struct Pipeline::Impl {
   std::unique_ptr<stereo::GroundPlaneEstimator> stereo_ground;
 
   void plan_views();
-  /// The disparity, then each box's cone, then (with `road_start`, the tracked tilt) the road's
-  /// tilt: all on the stereo thread.
+  /// The disparity, then each box's cone, then (with `road_start`, the tracked tilt, where the
+  /// work wants it) the road's tilt: all on the stereo thread.
   StereoOutput run_stereo(const cv::Mat& left, const cv::Mat& right,
-                          std::shared_future<std::vector<detect::Detection>> boxes,
+                          std::shared_future<StereoWork> work,
                           std::optional<core::Vec2> road_start) const;
 };
 
@@ -127,13 +134,13 @@ void Pipeline::Impl::plan_views() {
 }
 
 StereoOutput Pipeline::Impl::run_stereo(const cv::Mat& left, const cv::Mat& right,
-                                        std::shared_future<std::vector<detect::Detection>> boxes,
+                                        std::shared_future<StereoWork> work,
                                         std::optional<core::Vec2> road_start) const {
   StereoOutput out;
   const auto t0 = Clock::now();
   const auto disparity = sgm->compute(left, right);
   out.disparity_ms = ms_since(t0);
-  const std::vector<detect::Detection>& dets = boxes.get();
+  const std::vector<detect::Detection>& dets = work.get().boxes;
   if (!disparity.ok()) {
     out.warnings.push_back("stereo disparity: " + disparity.error().message);
     return out;
@@ -169,7 +176,7 @@ StereoOutput Pipeline::Impl::run_stereo(const cv::Mat& left, const cv::Mat& righ
     out.cones.push_back(std::move(m));
   }
   out.cluster_ms = ms_since(t1);
-  if (road_start && stereo_ground) {
+  if (road_start && stereo_ground && work.get().road_wanted) {
     // Here, after the cones, not on the main thread beside the disparity: run there it slowed
     // the disparity by 8 ms (p50 +8 ms against +0.7 ms for the cones' feet alone, `conesight
     // bench`, 2026-12-17).
@@ -330,18 +337,17 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
   r.timing.prepare = ms_since(t_prep);
 
   // The stereo thread starts on the disparity now and waits for its boxes afterwards.
-  std::promise<std::vector<detect::Detection>> stereo_boxes;
-  std::shared_future<std::vector<detect::Detection>> stereo_boxes_future =
-      stereo_boxes.get_future().share();
+  std::promise<StereoWork> stereo_work;
+  std::shared_future<StereoWork> stereo_work_future = stereo_work.get_future().share();
   std::future<StereoOutput> stereo_task;
   if (stereo_ok) {
     const auto launch = m.options.threads >= 2 ? std::launch::async : std::launch::deferred;
-    // The road's tilt is wanted where the mono ground fit runs: a mono image, a tracker.
+    // The road's tilt can be wanted where the mono ground fit runs: a mono image, a tracker.
     std::optional<core::Vec2> road_start;
     if (m.stereo_ground && m.ground_tracker && mono_image != nullptr)
       road_start = m.ground_tracker->prior(frame.stereo_stamp_ns).pitch_roll;
-    stereo_task = std::async(launch, [&m, &left, &right, stereo_boxes_future, road_start] {
-      return m.run_stereo(left, right, stereo_boxes_future, road_start);
+    stereo_task = std::async(launch, [&m, &left, &right, stereo_work_future, road_start] {
+      return m.run_stereo(left, right, stereo_work_future, road_start);
     });
   }
 
@@ -375,12 +381,13 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
   };
   std::vector<detect::Detection> stereo_dets = detections_of(stereo_slot, "stereo");
   r.stereo_detections = static_cast<int>(stereo_dets.size());
-  stereo_boxes.set_value(stereo_dets);
   const std::vector<detect::Detection> mono_dets = detections_of(mono_slot, "mono");
   r.mono_detections = static_cast<int>(mono_dets.size());
+  // Without mono cones there is no ground fit to lean on the road's tilt.
+  stereo_work.set_value({std::move(stereo_dets), mono_image != nullptr && !mono_dets.empty()});
 
-  // The stereo thread's cones, once: the mono ground fit waits for them when it leans on
-  // their feet (mono.stereo_cone_ground), else the frame's end does.
+  // The stereo thread's results, once: the mono ground fit waits for them when it leans on the
+  // road's tilt or the cones' feet, else the frame's end does.
   bool stereo_joined = false;
   std::optional<stereo::GroundPlaneEstimate> stereo_ground_seen;  // the road's tilt
   auto join_stereo = [&] {

@@ -718,9 +718,10 @@ TEST(Pipeline, OracleStagesGiveLandmarksAtTheTrueConesWithTimeTreatment) {
       EXPECT_NEAR(r->ground_roll_rad, rpy(0), 0.3 * M_PI / 180);
       ++ground_frames;
       EXPECT_TRUE(frame_to_json(*r).contains("ground"));
-      // Where the road's tilt from the stereo pair went in, the pitch stays pinned. (Here a
+      // Where the road's tilt from the stereo pair went in, the pitch stays pinned. Here a
       // large block stands beside the road and puts the road's roll 1.4-1.9 degrees off, 6-8
-      // of its sigmas: the exact cones contradict it and the fit leaves it out.)
+      // of its sigmas: the exact cones contradict it and the fit leaves it out — were it fused,
+      // the roll check above would fail (it did, 0.37 degrees off, before the gate).
       if (r->ground_from_stereo) {
         EXPECT_NEAR(r->ground_pitch_rad, rpy(1), 0.1 * M_PI / 180);
         EXPECT_TRUE(frame_to_json(*r)["ground"]["from_stereo"].get<bool>());
