@@ -74,13 +74,25 @@ void run_eval_detector(const EvalDetectorFlags& f) {
     if (m.truth_count[c] == 0) continue;
     std::cerr << "  " << std::setw(14) << std::left
               << core::cone_class_name(static_cast<core::ConeClass>(c)) << std::right << " AP "
-              << m.ap[c] << " (" << m.truth_count[c] << " boxes)\n";
+              << m.ap[c] << " (" << m.truth_count[c] << " boxes; at the operating score "
+              << m.missed[c] << " missed";
+    for (int d = 0; d < core::kNumConeClasses; ++d) {
+      if (m.confused[c][d] > 0) {
+        std::cerr << ", " << m.confused[c][d] << " found as "
+                  << core::cone_class_name(static_cast<core::ConeClass>(d));
+      }
+    }
+    std::cerr << ")\n";
   }
   for (const auto& b : m.median_iou_by_height) {
     if (b.n == 0) continue;
     std::cerr << "  height " << std::setw(4) << static_cast<int>(b.lo_px) << "-" << std::setw(4)
               << (b.hi_px > 1e6 ? std::string("inf") : std::to_string(static_cast<int>(b.hi_px)))
-              << " px: median IoU " << b.median_iou << " (n " << b.n << ")\n";
+              << " px: median IoU " << b.median_iou << " (n " << b.n
+              << "); detection - truth: centre " << std::showpos << std::setprecision(2)
+              << b.median_dx_px << ", " << b.median_dy_px << " px, size " << b.median_dw_px
+              << " x " << b.median_dh_px << " px" << std::noshowpos << std::setprecision(3)
+              << "\n";
   }
   std::cerr << std::defaultfloat;
   nlohmann::json j = eval::to_json(m);

@@ -35,7 +35,7 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
   std::stable_sort(dets.begin(), dets.end(),
                    [](const auto& a, const auto& b) { return a.score > b.score; });
   for (const auto& t : truth) ++truth_count_[static_cast<int>(t.cone_class)];
-  std::vector<bool> used(truth.size(), false);
+  std::vector<bool> used(truth.size(), false), used_at_threshold(truth.size(), false);
   for (const auto& d : dets) {
     int best = -1;
     double best_iou = options_.iou_threshold;
@@ -56,13 +56,37 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
     }
     const bool tp = best >= 0;
     if (tp) used[best] = true;
+    if (tp && d.score >= options_.score_threshold) used_at_threshold[best] = true;
     scored_.push_back({d.score, tp, static_cast<int>(d.cone_class)});
     if (d.score >= options_.score_threshold) {
       ++detections_at_threshold_;
       if (tp) {
         ++true_positives_at_threshold_;
-        matched_height_iou_.emplace_back(truth[best].box.height(), best_iou);
+        const core::Box& t = truth[best].box;
+        matched_.push_back({t.height(), best_iou,
+                            (d.box.x_min + d.box.x_max - t.x_min - t.x_max) / 2,
+                            (d.box.y_min + d.box.y_max - t.y_min - t.y_max) / 2,
+                            d.box.width() - t.width(), d.box.height() - t.height()});
       }
+    }
+  }
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    if (used_at_threshold[i]) continue;
+    const int t = static_cast<int>(truth[i].cone_class);
+    int cls = -1;
+    double best_iou = options_.iou_threshold;
+    for (const auto& d : dets) {
+      if (d.score < options_.score_threshold || d.cone_class == truth[i].cone_class) continue;
+      const double v = core::iou(d.box, truth[i].box);
+      if (v >= best_iou) {
+        best_iou = v;
+        cls = static_cast<int>(d.cone_class);
+      }
+    }
+    if (cls >= 0) {
+      ++confused_[t][cls];
+    } else {
+      ++missed_[t];
     }
   }
 }
@@ -91,6 +115,8 @@ DetectionMetrics DetectionEvaluator::compute() const {
   DetectionMetrics m;
   m.truth_count = truth_count_;
   m.ignored_overlapped = ignored_overlapped_;
+  m.confused = confused_;
+  m.missed = missed_;
   std::vector<Scored> sorted = scored_;
   std::stable_sort(sorted.begin(), sorted.end(),
                    [](const Scored& a, const Scored& b) { return a.score > b.score; });
@@ -120,15 +146,30 @@ DetectionMetrics DetectionEvaluator::compute() const {
     m.pr_precision.push_back(double(cum) / (i + 1));
   }
   const auto& edges = options_.height_bin_edges;
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
   for (std::size_t b = 0; b + 1 < edges.size(); ++b) {
-    std::vector<double> ious;
-    for (const auto& [h, v] : matched_height_iou_)
-      if (h >= edges[b] && h < edges[b + 1]) ious.push_back(v);
-    HeightBin bin{edges[b], edges[b + 1], static_cast<int>(ious.size()), 0};
-    if (!ious.empty()) {
-      std::nth_element(ious.begin(), ious.begin() + ious.size() / 2, ious.end());
-      bin.median_iou = ious[ious.size() / 2];
+    std::vector<double> ious, dx, dy, dw, dh;
+    for (const auto& mb : matched_) {
+      if (mb.height < edges[b] || mb.height >= edges[b + 1]) continue;
+      ious.push_back(mb.iou);
+      dx.push_back(mb.dx);
+      dy.push_back(mb.dy);
+      dw.push_back(mb.dw);
+      dh.push_back(mb.dh);
     }
+    HeightBin bin;
+    bin.lo_px = edges[b];
+    bin.hi_px = edges[b + 1];
+    bin.n = static_cast<int>(ious.size());
+    bin.median_iou = median(ious);
+    bin.median_dx_px = median(dx);
+    bin.median_dy_px = median(dy);
+    bin.median_dw_px = median(dw);
+    bin.median_dh_px = median(dh);
     m.median_iou_by_height.push_back(bin);
   }
   return m;
@@ -138,15 +179,34 @@ nlohmann::json to_json(const DetectionMetrics& m) {
   nlohmann::json per_class = nlohmann::json::object();
   for (int c = 0; c < core::kNumConeClasses; ++c)
     per_class[std::string(core::cone_class_name(static_cast<core::ConeClass>(c)))] = m.ap[c];
-  nlohmann::json bins = nlohmann::json::array();
-  for (const auto& b : m.median_iou_by_height)
+  nlohmann::json bins = nlohmann::json::array(), errors = nlohmann::json::array();
+  for (const auto& b : m.median_iou_by_height) {
     bins.push_back(
         {{"lo_px", b.lo_px}, {"hi_px", b.hi_px}, {"n", b.n}, {"median_iou", b.median_iou}});
+    errors.push_back({{"lo_px", b.lo_px},
+                      {"hi_px", b.hi_px},
+                      {"n", b.n},
+                      {"dx_px", b.median_dx_px},
+                      {"dy_px", b.median_dy_px},
+                      {"dw_px", b.median_dw_px},
+                      {"dh_px", b.median_dh_px}});
+  }
+  nlohmann::json confusion = nlohmann::json::object();
+  for (int t = 0; t < core::kNumConeClasses; ++t) {
+    nlohmann::json row = {{"missed", m.missed[t]}};
+    for (int d = 0; d < core::kNumConeClasses; ++d) {
+      if (d != t) row[std::string(core::cone_class_name(static_cast<core::ConeClass>(d)))] =
+          m.confused[t][d];
+    }
+    confusion[std::string(core::cone_class_name(static_cast<core::ConeClass>(t)))] = row;
+  }
   return {{"map50", m.map50},
+          {"confusion", confusion},
           {"precision", m.precision},
           {"recall", m.recall},
           {"per_class", per_class},
-          {"median_iou_by_height", bins}};
+          {"median_iou_by_height", bins},
+          {"median_box_error_by_height", errors}};
 }
 
 }  // namespace conesight::eval

@@ -39,6 +39,78 @@ TEST(DetectionMetrics, PerfectDetectorScoresOne) {
   EXPECT_EQ(matched, 2);
 }
 
+TEST(DetectionMetrics, TheBoxOffsetsAreSignedMediansPerHeightBin) {
+  // Three 20-px-tall cones (bin 20-30), detected shifted right by 1, 1 and 3 px, 2 px taller
+  // at the bottom: medians +1 px in x, +1 px in y (half of the 2 px), width 0, height +2.
+  DetectionEvaluator ev;
+  std::vector<TruthBox> truth;
+  std::vector<detect::Detection> dets;
+  const double shift[] = {1, 3, 1};
+  for (int i = 0; i < 3; ++i) {
+    const double x = 100.0 * i;
+    truth.push_back({ConeClass::kBlue, {x, 10, x + 14, 30}});
+    dets.push_back({ConeClass::kBlue, {x + shift[i], 10, x + 14 + shift[i], 32}, 0.9});
+  }
+  // A 40-px cone detected 2 px left: its own bin, its own sign.
+  truth.push_back({ConeClass::kYellow, {500, 10, 520, 50}});
+  dets.push_back({ConeClass::kYellow, {498, 10, 518, 50}, 0.9});
+  ev.add_image(dets, truth);
+  const DetectionMetrics m = ev.compute();
+  int seen = 0;
+  for (const auto& b : m.median_iou_by_height) {
+    if (b.lo_px == 20) {
+      ASSERT_EQ(b.n, 3);
+      EXPECT_DOUBLE_EQ(b.median_dx_px, 1.0);
+      EXPECT_DOUBLE_EQ(b.median_dy_px, 1.0);
+      EXPECT_DOUBLE_EQ(b.median_dw_px, 0.0);
+      EXPECT_DOUBLE_EQ(b.median_dh_px, 2.0);
+      ++seen;
+    } else if (b.lo_px == 30) {
+      ASSERT_EQ(b.n, 1);
+      EXPECT_DOUBLE_EQ(b.median_dx_px, -2.0);
+      EXPECT_DOUBLE_EQ(b.median_dh_px, 0.0);
+      ++seen;
+    } else {
+      EXPECT_EQ(b.n, 0);
+    }
+  }
+  EXPECT_EQ(seen, 2);
+  const auto j = to_json(m);
+  ASSERT_TRUE(j.contains("median_box_error_by_height"));
+  EXPECT_DOUBLE_EQ(j["median_box_error_by_height"][2]["dh_px"].get<double>(), 2.0);
+}
+
+TEST(DetectionMetrics, AConeFoundInTheWrongColourIsConfusedNotMissed) {
+  DetectionEvaluator ev;  // operating score 0.5
+  std::vector<TruthBox> truth = {{ConeClass::kLargeOrange, {10, 10, 30, 50}},
+                                 {ConeClass::kBlue, {100, 10, 110, 30}},
+                                 {ConeClass::kYellow, {200, 10, 210, 30}},
+                                 {ConeClass::kYellow, {300, 10, 310, 30}}};
+  std::vector<detect::Detection> dets = {
+      {ConeClass::kOrange, {11, 10, 31, 50}, 0.9},   // the large cone as a small one
+      {ConeClass::kYellow, {200, 10, 210, 30}, 0.2},  // right, but under the operating score
+      {ConeClass::kYellow, {300, 10, 310, 30}, 0.8},  // right
+      {ConeClass::kBlue, {300, 40, 310, 60}, 0.8},    // nowhere near a blue truth
+  };
+  ev.add_image(dets, truth);
+  const DetectionMetrics m = ev.compute();
+  const int large = static_cast<int>(ConeClass::kLargeOrange);
+  const int orange = static_cast<int>(ConeClass::kOrange);
+  const int blue = static_cast<int>(ConeClass::kBlue);
+  const int yellow = static_cast<int>(ConeClass::kYellow);
+  EXPECT_EQ(m.confused[large][orange], 1);
+  EXPECT_EQ(m.missed[large], 0);
+  EXPECT_EQ(m.missed[blue], 1);
+  EXPECT_EQ(m.missed[yellow], 1);
+  int confused = 0;
+  for (const auto& row : m.confused)
+    for (int n : row) confused += n;
+  EXPECT_EQ(confused, 1);
+  const auto j = to_json(m);
+  EXPECT_EQ(j["confusion"]["large_orange_cone"]["orange_cone"].get<int>(), 1);
+  EXPECT_EQ(j["confusion"]["blue_cone"]["missed"].get<int>(), 1);
+}
+
 TEST(DetectionMetrics, WrongClassDuplicatesAndSmallBoxes) {
   DetectionMetricsOptions o;
   o.min_height_px = 8;

@@ -45,6 +45,11 @@ struct HeightBin {
   double lo_px = 0, hi_px = 0;
   int n = 0;
   double median_iou = 0;
+  /// Signed medians of detection minus truth over the bin's matched boxes, px of the image as
+  /// stored: the centre's x and y (y down) and the width and height. A systematic offset here
+  /// (a label style the detector was not trained on, a half-pixel slip in a resize) costs IoU
+  /// on small boxes that no NMS setting recovers; noise around zero is the network's.
+  double median_dx_px = 0, median_dy_px = 0, median_dw_px = 0, median_dh_px = 0;
 };
 
 struct DetectionMetrics {
@@ -55,6 +60,11 @@ struct DetectionMetrics {
   double precision = 0, recall = 0;             ///< at score_threshold
   std::vector<HeightBin> median_iou_by_height;  ///< matched boxes at score_threshold
   std::vector<double> pr_recall, pr_precision;  ///< all-class PR curve (by score)
+  /// At score_threshold, each truth box of class t that no detection of its class matched:
+  /// confused[t][d] counts those that a detection of class d != t covers at the matching IoU
+  /// (found, but given the wrong colour), missed[t] the rest (not found, or not tightly).
+  std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused{};
+  std::array<int, core::kNumConeClasses> missed{};
 };
 
 /// Accumulates images, then computes the metrics. Matching per image and class is greedy by
@@ -78,8 +88,13 @@ class DetectionEvaluator {
   std::vector<Scored> scored_;
   std::array<int, core::kNumConeClasses> truth_count_{};
   int ignored_overlapped_ = 0;
-  std::vector<std::pair<double, double>> matched_height_iou_;  // at the operating threshold
+  struct Matched {
+    double height, iou, dx, dy, dw, dh;  // truth height; detection minus truth, px
+  };
+  std::vector<Matched> matched_;  // at the operating threshold
   int detections_at_threshold_ = 0, true_positives_at_threshold_ = 0;
+  std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused_{};
+  std::array<int, core::kNumConeClasses> missed_{};
 };
 
 /// Average precision with all-point interpolation (VOC 2010+): the area under the precision
@@ -87,7 +102,10 @@ class DetectionEvaluator {
 double average_precision(const std::vector<bool>& true_positive_by_score, int truth_count);
 
 /// The metrics as JSON: "map50", "precision", "recall", "per_class" (name -> AP),
-/// "median_iou_by_height" (list of {"lo_px","hi_px","n","median_iou"}).
+/// "median_iou_by_height" (list of {"lo_px","hi_px","n","median_iou"}), and
+/// "median_box_error_by_height" (list of {"lo_px","hi_px","n","dx_px","dy_px","dw_px","dh_px"}:
+/// the signed median offsets of HeightBin), "confusion" (truth class name -> {"missed": n,
+/// detected class name -> n}: DetectionMetrics::confused and missed).
 nlohmann::json to_json(const DetectionMetrics& m);
 
 /// How evaluate_detector() feeds the images to the detector.
