@@ -90,9 +90,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
               << (b.hi_px > 1e6 ? std::string("inf") : std::to_string(static_cast<int>(b.hi_px)))
               << " px: median IoU " << b.median_iou << " (n " << b.n
               << "); detection - truth: centre " << std::showpos << std::setprecision(2)
-              << b.median_dx_px << ", " << b.median_dy_px << " px, size " << b.median_dw_px
-              << " x " << b.median_dh_px << " px" << std::noshowpos << std::setprecision(3)
-              << "\n";
+              << b.median_dx_px << ", " << b.median_dy_px << " px, size " << b.median_dw_px << " x "
+              << b.median_dh_px << " px" << std::noshowpos << std::setprecision(3) << "\n";
   }
   std::cerr << std::defaultfloat;
   nlohmann::json j = eval::to_json(m);

@@ -195,8 +195,8 @@ nlohmann::json to_json(const DetectionMetrics& m) {
   for (int t = 0; t < core::kNumConeClasses; ++t) {
     nlohmann::json row = {{"missed", m.missed[t]}};
     for (int d = 0; d < core::kNumConeClasses; ++d) {
-      if (d != t) row[std::string(core::cone_class_name(static_cast<core::ConeClass>(d)))] =
-          m.confused[t][d];
+      if (d != t)
+        row[std::string(core::cone_class_name(static_cast<core::ConeClass>(d)))] = m.confused[t][d];
     }
     confusion[std::string(core::cone_class_name(static_cast<core::ConeClass>(t)))] = row;
   }

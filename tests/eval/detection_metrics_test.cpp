@@ -87,7 +87,7 @@ TEST(DetectionMetrics, AConeFoundInTheWrongColourIsConfusedNotMissed) {
                                  {ConeClass::kYellow, {200, 10, 210, 30}},
                                  {ConeClass::kYellow, {300, 10, 310, 30}}};
   std::vector<detect::Detection> dets = {
-      {ConeClass::kOrange, {11, 10, 31, 50}, 0.9},   // the large cone as a small one
+      {ConeClass::kOrange, {11, 10, 31, 50}, 0.9},    // the large cone as a small one
       {ConeClass::kYellow, {200, 10, 210, 30}, 0.2},  // right, but under the operating score
       {ConeClass::kYellow, {300, 10, 310, 30}, 0.8},  // right
       {ConeClass::kBlue, {300, 40, 310, 60}, 0.8},    // nowhere near a blue truth
