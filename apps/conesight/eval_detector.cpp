@@ -65,6 +65,12 @@ void run_eval_detector(const EvalDetectorFlags& f) {
             << "  mAP@" << std::defaultfloat << f.match_iou << std::fixed << " " << m.map50
             << "   at score " << operating << ": precision " << m.precision << ", recall "
             << m.recall << "\n";
+  {
+    const auto& fp = m.false_positives;
+    std::cerr << "  false positives at score " << operating << ": " << fp.background
+              << " on nothing labelled, " << fp.poorly_placed << " poorly placed on a cone, "
+              << fp.wrong_class << " in the wrong colour, " << fp.duplicate << " duplicates\n";
+  }
   if (f.ignore_overlapped > 0) {
     std::cerr << "  " << m.ignored_overlapped
               << " boxes overlapped by a nearer cone at IoU >= " << std::defaultfloat

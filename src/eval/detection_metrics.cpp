@@ -57,6 +57,29 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
     const bool tp = best >= 0;
     if (tp) used[best] = true;
     if (tp && d.score >= options_.score_threshold) used_at_threshold[best] = true;
+    if (!tp && d.score >= options_.score_threshold) {
+      double same = 0, same_used = 0, other = 0;  // best IoU with truth of each kind
+      for (std::size_t i = 0; i < truth.size(); ++i) {
+        const double v = core::iou(d.box, truth[i].box);
+        if (truth[i].cone_class != d.cone_class) {
+          other = std::max(other, v);
+        } else if (used[i]) {
+          same_used = std::max(same_used, v);
+        } else {
+          same = std::max(same, v);
+        }
+      }
+      auto& fp = false_positives_;
+      if (same_used >= options_.iou_threshold) {
+        ++fp.duplicate;
+      } else if (other >= options_.iou_threshold) {
+        ++fp.wrong_class;
+      } else if (std::max(same, same_used) >= 0.1) {
+        ++fp.poorly_placed;
+      } else {
+        ++fp.background;
+      }
+    }
     scored_.push_back({d.score, tp, static_cast<int>(d.cone_class)});
     if (d.score >= options_.score_threshold) {
       ++detections_at_threshold_;
@@ -117,6 +140,7 @@ DetectionMetrics DetectionEvaluator::compute() const {
   m.ignored_overlapped = ignored_overlapped_;
   m.confused = confused_;
   m.missed = missed_;
+  m.false_positives = false_positives_;
   std::vector<Scored> sorted = scored_;
   std::stable_sort(sorted.begin(), sorted.end(),
                    [](const Scored& a, const Scored& b) { return a.score > b.score; });
@@ -200,8 +224,14 @@ nlohmann::json to_json(const DetectionMetrics& m) {
     }
     confusion[std::string(core::cone_class_name(static_cast<core::ConeClass>(t)))] = row;
   }
+  const auto& fp = m.false_positives;
   return {{"map50", m.map50},
           {"confusion", confusion},
+          {"false_positives",
+           {{"duplicate", fp.duplicate},
+            {"wrong_class", fp.wrong_class},
+            {"poorly_placed", fp.poorly_placed},
+            {"background", fp.background}}},
           {"precision", m.precision},
           {"recall", m.recall},
           {"per_class", per_class},

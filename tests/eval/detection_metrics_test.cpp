@@ -109,6 +109,31 @@ TEST(DetectionMetrics, AConeFoundInTheWrongColourIsConfusedNotMissed) {
   const auto j = to_json(m);
   EXPECT_EQ(j["confusion"]["large_orange_cone"]["orange_cone"].get<int>(), 1);
   EXPECT_EQ(j["confusion"]["blue_cone"]["missed"].get<int>(), 1);
+  // The false positives: the orange box on the large cone (wrong class), the blue box on
+  // nothing (background); the low-scored yellow one is below the operating score.
+  EXPECT_EQ(m.false_positives.wrong_class, 1);
+  EXPECT_EQ(m.false_positives.background, 1);
+  EXPECT_EQ(m.false_positives.duplicate, 0);
+  EXPECT_EQ(m.false_positives.poorly_placed, 0);
+  EXPECT_EQ(j["false_positives"]["background"].get<int>(), 1);
+}
+
+TEST(DetectionMetrics, FalsePositivesAreToldApartByWhatTheyLieOn) {
+  DetectionEvaluator ev;
+  std::vector<TruthBox> truth = {{ConeClass::kBlue, {10, 10, 20, 40}},
+                                 {ConeClass::kBlue, {100, 10, 110, 40}}};
+  std::vector<detect::Detection> dets = {
+      {ConeClass::kBlue, {10, 10, 20, 40}, 0.9},    // TP
+      {ConeClass::kBlue, {11, 10, 21, 40}, 0.8},    // duplicate of the matched cone
+      {ConeClass::kBlue, {100, 20, 110, 60}, 0.7},  // the other cone, IoU 0.4: poorly placed
+      {ConeClass::kBlue, {300, 10, 310, 40}, 0.6},  // background
+  };
+  ev.add_image(dets, truth);
+  const auto fp = ev.compute().false_positives;
+  EXPECT_EQ(fp.duplicate, 1);
+  EXPECT_EQ(fp.poorly_placed, 1);
+  EXPECT_EQ(fp.background, 1);
+  EXPECT_EQ(fp.wrong_class, 0);
 }
 
 TEST(DetectionMetrics, WrongClassDuplicatesAndSmallBoxes) {

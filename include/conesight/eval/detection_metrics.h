@@ -65,6 +65,13 @@ struct DetectionMetrics {
   /// (found, but given the wrong colour), missed[t] the rest (not found, or not tightly).
   std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused{};
   std::array<int, core::kNumConeClasses> missed{};
+  /// The false positives at score_threshold, by what they lie on: a second box on a cone
+  /// already matched (duplicate), a cone of another class (wrong_class), a cone of their own
+  /// class but below the matching IoU and at least 0.1 (poorly_placed: box size or label
+  /// style), nothing labelled (background: a hallucination, or a cone nobody labelled).
+  struct FalsePositives {
+    int duplicate = 0, wrong_class = 0, poorly_placed = 0, background = 0;
+  } false_positives;
 };
 
 /// Accumulates images, then computes the metrics. Matching per image and class is greedy by
@@ -95,6 +102,7 @@ class DetectionEvaluator {
   int detections_at_threshold_ = 0, true_positives_at_threshold_ = 0;
   std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused_{};
   std::array<int, core::kNumConeClasses> missed_{};
+  DetectionMetrics::FalsePositives false_positives_;
 };
 
 /// Average precision with all-point interpolation (VOC 2010+): the area under the precision
@@ -105,7 +113,8 @@ double average_precision(const std::vector<bool>& true_positive_by_score, int tr
 /// "median_iou_by_height" (list of {"lo_px","hi_px","n","median_iou"}), and
 /// "median_box_error_by_height" (list of {"lo_px","hi_px","n","dx_px","dy_px","dw_px","dh_px"}:
 /// the signed median offsets of HeightBin), "confusion" (truth class name -> {"missed": n,
-/// detected class name -> n}: DetectionMetrics::confused and missed).
+/// detected class name -> n}: DetectionMetrics::confused and missed), "false_positives"
+/// ({"duplicate","wrong_class","poorly_placed","background"}).
 nlohmann::json to_json(const DetectionMetrics& m);
 
 /// How evaluate_detector() feeds the images to the detector.
