@@ -81,6 +81,7 @@ struct PrepareFlags {
   std::string data, out, reference, prefix;
   std::optional<double> scale, target_height;
   double stretch_x = 1;
+  std::vector<double> box_scale;
   std::string tile = "800x320";
   bool force = false;
 };
@@ -101,6 +102,10 @@ void run_prepare(const PrepareFlags& f) {
   if (f.scale) o.scale = *f.scale;
   if (f.target_height) o.target_median_height_px = *f.target_height;
   o.stretch_x = f.stretch_x;
+  if (!f.box_scale.empty()) {
+    o.box_scale_x = f.box_scale[0];
+    o.box_scale_y = f.box_scale.size() > 1 ? f.box_scale[1] : f.box_scale[0];
+  }
   if (!f.reference.empty()) {
     o.target_median_height_px = io::median_box_height(io::open_yolo_dataset(f.reference));
     std::cerr << "dataset prepare: target median box height " << o.target_median_height_px
@@ -167,6 +172,12 @@ void add_dataset_command(CLI::App& app) {
   prep->add_option("--stretch-x", pf->stretch_x,
                    "Further horizontal factor, to undo an export that squeezed its frames "
                    "(bgracing: 16:9 frames stored as 640x640, --stretch-x 1.78); default 1");
+  prep->add_option("--box-scale", pf->box_scale,
+                   "Grow every box about its centre by SX (and SY), clipped to the image: gives "
+                   "this set the box style of another it is trained beside (bgracing's labels "
+                   "are about 19 % taller than the simulator's tight boxes: --box-scale 1 1.19); "
+                   "default 1 1")
+      ->expected(1, 2);
   prep->add_option("--tile", pf->tile, "Detector input WxH (default 800x320)");
   prep->add_option("--prefix", pf->prefix, "Prefix of the written file names");
   prep->add_flag("--force", pf->force, "Replace an earlier prepared dataset in --out");

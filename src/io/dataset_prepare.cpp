@@ -39,6 +39,8 @@ std::string PrepareOptions::validate() const {
   if (scale < 0) return "scale: must not be negative";
   if (target_median_height_px < 0) return "target_median_height_px: must not be negative";
   if (!(stretch_x > 0 && stretch_x <= 8)) return "stretch_x: must lie in (0, 8]";
+  if (!(box_scale_x >= 0.5 && box_scale_x <= 2) || !(box_scale_y >= 0.5 && box_scale_y <= 2))
+    return "box_scale: must lie in [0.5, 2] (a box grown or shrunk about its centre)";
   if (!(min_visible_fraction > 0 && min_visible_fraction <= 1))
     return "min_visible_fraction: must be in (0, 1]";
   if (min_box_height_px < 0) return "min_box_height_px: must not be negative";
@@ -90,6 +92,15 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
     for (auto& b : sample.boxes)
       b.box = {(b.box.x_min + 0.5) * sx - 0.5, (b.box.y_min + 0.5) * sy - 0.5,
                (b.box.x_max + 0.5) * sx - 0.5, (b.box.y_max + 0.5) * sy - 0.5};
+    if (o.box_scale_x != 1.0 || o.box_scale_y != 1.0) {
+      for (auto& b : sample.boxes) {
+        const double cx = (b.box.x_min + b.box.x_max) / 2, cy = (b.box.y_min + b.box.y_max) / 2;
+        const double hw = b.box.width() * o.box_scale_x / 2,
+                     hh = b.box.height() * o.box_scale_y / 2;
+        b.box = {std::max(cx - hw, -0.5), std::max(cy - hh, -0.5),
+                 std::min(cx + hw, img.cols - 0.5), std::min(cy + hh, img.rows - 0.5)};
+      }
+    }
     const std::string stem = o.prefix + fs::path(sample.image_path).stem().string();
     int t = 0;
     for (int y0 : tile_origins(img.rows, o.tile_height)) {
@@ -127,6 +138,8 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
   std::ostringstream yaml;
   yaml << "# conesight dataset prepare of " << ds.root.string() << ": scale " << sum.scale;
   if (o.stretch_x != 1.0) yaml << ", horizontal stretch " << o.stretch_x;
+  if (o.box_scale_x != 1.0 || o.box_scale_y != 1.0)
+    yaml << ", boxes scaled " << o.box_scale_x << " x " << o.box_scale_y;
   yaml << ", tiles " << o.tile_width << "x" << o.tile_height << "\n" << yolo_data_yaml_body();
   write_file_atomic(out / "data.yaml", yaml.str());
   return sum;

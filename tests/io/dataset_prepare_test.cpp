@@ -137,5 +137,42 @@ TEST(DatasetPrepare, StretchUndoesASqueezedExport) {
   fs::remove_all(out);
 }
 
+TEST(DatasetPrepare, BoxScaleGrowsEachBoxAboutItsCentreWithinTheImage) {
+  // Two 10 x 40 px boxes, one near the bottom edge: grown 1 x 1.2 about their centres, the
+  // first is 48 px tall around the same centre; the second is cut at the image's last row.
+  const int W = 800, H = 320;
+  const core::Box mid{100, 100, 110, 140};
+  const core::Box low{300, 270, 310, 310};   // grown: 266..314, inside the image
+  const core::Box edge{500, 290, 510, 318};  // 28 px: grown 287.2..320.8, clipped at 319.5
+  const fs::path in = make_dataset("boxscale", cv::Mat(H, W, CV_8UC3, cv::Scalar(50, 50, 50)),
+                                   line(0, mid, W, H) + line(1, low, W, H) + line(2, edge, W, H));
+  const fs::path out = in.string() + "_out";
+  fs::remove_all(out);
+  PrepareOptions o;
+  o.box_scale_y = 1.2;
+  prepare_yolo_dataset(open_yolo_dataset(in), out, o);
+  const auto t = load_yolo_sample(open_yolo_dataset(out), 0);
+  ASSERT_TRUE(t.ok()) << t.error().message;
+  ASSERT_EQ(t->boxes.size(), 3u);
+  for (const auto& b : t->boxes) {
+    EXPECT_NEAR(b.box.width(), 10, 1e-3);  // x factor 1
+    if (b.cone_class == core::ConeClass::kBlue) {
+      EXPECT_NEAR(b.box.height(), 48, 1e-3);
+      EXPECT_NEAR((b.box.y_min + b.box.y_max) / 2, 120, 1e-3);
+    } else if (b.cone_class == core::ConeClass::kYellow) {
+      EXPECT_NEAR(b.box.y_min, 266, 1e-3);
+      EXPECT_NEAR(b.box.y_max, 314, 1e-3);
+    } else {
+      EXPECT_NEAR(b.box.y_min, 304 - 28 * 0.6, 1e-3);
+      EXPECT_NEAR(b.box.y_max, H - 0.5, 1e-3);  // the image's edge
+    }
+  }
+  PrepareOptions bad;
+  bad.box_scale_x = 3;
+  EXPECT_THROW(prepare_yolo_dataset(open_yolo_dataset(in), out, bad), std::invalid_argument);
+  fs::remove_all(in);
+  fs::remove_all(out);
+}
+
 }  // namespace
 }  // namespace conesight::io

@@ -22,6 +22,13 @@ struct PrepareOptions {
   /// frames (e.g. 16:9 frames squeezed to 640x640: 1.78), so that cones get their true
   /// shape back; box heights, and so the scale from a target height, are not affected.
   double stretch_x = 1;
+  /// Each box grown (or shrunk) about its centre by these factors, and clipped to the image,
+  /// before the tiling: gives a dataset the box style of another that it is trained beside.
+  /// The simulator's boxes are tight to the cone's outline; bgracing's labellers drew theirs
+  /// about 19 % taller (measured with the synthetic-only model on its training runs,
+  /// docs/detector.md), so the synthetic sets mixed into a fine-tuning on it get 1 x 1.19 and
+  /// the model is not taught two styles at once. 1, 1 = as labelled.
+  double box_scale_x = 1, box_scale_y = 1;
   /// A clipped box is kept when at least this fraction of its area lies in the tile.
   double min_visible_fraction = 0.5;
   double min_box_height_px = 3;  ///< smaller boxes (after scaling and clipping) are dropped
