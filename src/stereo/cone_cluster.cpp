@@ -81,8 +81,59 @@ bool sample(const cv::Mat& img, double x, int y, double& value, double& dx) {
 // sum (L(u, v) - R(u - d, v) - b)^2 over d and a brightness offset b by Gauss-Newton.
 struct Refined {
   double disparity_px = 0;
-  double sigma_px = 0;  // standard error of the fit, from its residuals and curvature
+  double sigma_px = 0;  // standard error of the fit (residual_correlation_inflation)
 };
+// How much less a fit's pixels know than independent ones would: per image axis 1 + 2 x the
+// sum of the fit's residuals' correlations between pixels 1 to kMaxLag apart (each clamped to
+// [0, 0.99]: an anti-correlation is not taken to know more), the two axes multiplied. The
+// residuals of one cone are correlated through the image's blur and the bilinear sampling,
+// and through what the model leaves out — a background pixel at the outline, an edge the
+// shift does not follow — which leaves runs of same-signed residuals. For correlated noise
+// alone this is conservative (test: the errors' rms 0.7 of the sigma, blur 1.2 px); on
+// rendered far cones it is what keeps an overconfident fit from outvoting SGM.
+double residual_correlation_inflation(const cv::Mat& left, const cv::Mat& right,
+                                      const std::vector<cv::Point>& pixels, double d, double b) {
+  constexpr int kMaxLag = 3;
+  int u0 = std::numeric_limits<int>::max(), v0 = u0;
+  int u1 = std::numeric_limits<int>::min(), v1 = u1;
+  for (const cv::Point& p : pixels) {
+    u0 = std::min(u0, p.x);
+    u1 = std::max(u1, p.x);
+    v0 = std::min(v0, p.y);
+    v1 = std::max(v1, p.y);
+  }
+  const int w = u1 - u0 + 1, h = v1 - v0 + 1;
+  std::vector<double> res(static_cast<std::size_t>(w) * h, 0.0);
+  std::vector<char> valid(res.size(), 0);
+  for (const cv::Point& p : pixels) {
+    double r_val, r_dx;
+    if (!sample(right, p.x - d, p.y, r_val, r_dx)) continue;
+    const std::size_t i = static_cast<std::size_t>(p.y - v0) * w + (p.x - u0);
+    res[i] = grey(left.at<cv::Vec3b>(p.y, p.x)) - r_val - b;
+    valid[i] = 1;
+  }
+  const auto correlation = [&](int dv, int du) {
+    double s = 0, s_a = 0, s_b = 0;
+    for (int v = 0; v + dv < h; ++v) {
+      for (int u = 0; u + du < w; ++u) {
+        const std::size_t i = static_cast<std::size_t>(v) * w + u;
+        const std::size_t j = static_cast<std::size_t>(v + dv) * w + (u + du);
+        if (!valid[i] || !valid[j]) continue;
+        s += res[i] * res[j];
+        s_a += res[i] * res[i];
+        s_b += res[j] * res[j];
+      }
+    }
+    return s_a > 0 && s_b > 0 ? std::clamp(s / std::sqrt(s_a * s_b), 0.0, 0.99) : 0.0;
+  };
+  double fx = 1, fy = 1;
+  for (int lag = 1; lag <= kMaxLag; ++lag) {
+    fx += 2 * correlation(0, lag);
+    fy += 2 * correlation(lag, 0);
+  }
+  return fx * fy;
+}
+
 std::optional<Refined> refine(const cv::Mat& left, const cv::Mat& right,
                               const std::vector<cv::Point>& pixels, double d0) {
   if (pixels.size() < 10) return std::nullopt;
@@ -116,11 +167,15 @@ std::optional<Refined> refine(const cv::Mat& left, const cv::Mat& right,
     if (!std::isfinite(d) || std::abs(d - d0) > 1.5) return std::nullopt;
     if (std::abs(step_d) < 1e-4) break;
   }
-  // Var(d) = s^2 (H^-1)_00, s^2 the residual variance (two parameters fitted). Pixels of
-  // one cone are not independent (bilinear sampling, image blur), so this is a lower bound.
+  // Var(d) = s^2 (H^-1)_00, s^2 the residual variance (two parameters fitted), is the
+  // variance for independent pixels. A cone's pixels are not (the image's blur, the bilinear
+  // sampling), and then the fit knows less than its pixel count says: with SGM weighted
+  // against it by the variances, an overconfident fit on a far cone took the disparity
+  // 0.3-0.4 px off where SGM was within 0.1 px (seed 2, docs/localization.md).
   const double det = h00 * h11 - h01 * h01;
-  const double s2 = sse / std::max(1, n - 2);
-  return Refined{d, std::sqrt(s2 * h11 / det)};
+  const double naive_var = sse / std::max(1, n - 2) * h11 / det;
+  return Refined{d,
+                 std::sqrt(naive_var * residual_correlation_inflation(left, right, pixels, d, b))};
 }
 
 }  // namespace
