@@ -71,8 +71,9 @@ struct StereoConeEstimate {
   double cluster_hue_deg = 0;   ///< mean hue of the chosen cluster
   double disparity_px = 0;      ///< the cone's disparity (refined when refinement ran), px
   bool disparity_refined = false;
-  /// Standard error of the sub-pixel fit alone (from its residuals; a lower bound, as the
-  /// pixels of one cone are not independent), px; 0 when no refinement ran.
+  /// Standard error of the sub-pixel fit alone, px: from its residuals and curvature, widened
+  /// by the residuals' correlation between neighbouring pixels (the pixels of one cone are
+  /// not independent); 0 when no refinement ran.
   double disparity_fit_sigma_px = 0;
 };
 
