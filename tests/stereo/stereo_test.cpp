@@ -291,48 +291,46 @@ TEST(Stereo, TheSubPixelFitsSigmaCountsCorrelatedPixelsAsFewer) {
   const ConeClusterLocalizer loc(p.rect.rectified_camera(), p.rect.baseline_m(),
                                  p.rect.T_vehicle_rectified(), o);
   cv::RNG rng(7);
-  const auto noise = [&](double blur_sigma_px) {
+  const auto noise = [&] {  // blurred by 1.2 px, 6 grey levels
     cv::Mat n(p.image.size(), CV_32FC1);
     rng.fill(n, cv::RNG::NORMAL, 0, 1);
-    if (blur_sigma_px > 0) cv::GaussianBlur(n, n, cv::Size(0, 0), blur_sigma_px);
+    cv::GaussianBlur(n, n, cv::Size(0, 0), 1.2);
     cv::Scalar mean, sd;
     cv::meanStdDev(n, mean, sd);
-    return cv::Mat(n * (6.0 / sd[0]));  // 6 grey levels
+    return cv::Mat(n * (6.0 / sd[0]));
   };
-  const auto trials = [&](double blur_sigma_px) {
-    std::vector<double> errors, sigmas;
-    for (int t = 0; t < 120; ++t) {
-      const cv::Mat nl = noise(blur_sigma_px), nr = noise(blur_sigma_px);
-      cv::Mat left = p.image.clone(), right(p.image.size(), CV_8UC3, cv::Scalar(90, 90, 90));
-      for (int v = 150; v < 220; ++v) {
-        for (int u = 300; u < 360; ++u) {
-          if (!in_cone(kBox, u, v)) continue;
-          // Yellow whose brightness carries the texture: hue and saturation stay the cone's.
-          const double g = (texture(u, v) + nl.at<float>(v, u)) / 150;
-          left.at<cv::Vec3b>(v, u) = cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * g),
-                                               cv::saturate_cast<uchar>(kYellow[1] * g),
-                                               cv::saturate_cast<uchar>(kYellow[2] * g));
-          p.disparity.at<float>(v, u) = 21.f;
-        }
-        for (int x = 250; x < 345; ++x) {
-          const double g = (texture(x + d_true, v) + nr.at<float>(v, x)) / 150;
-          right.at<cv::Vec3b>(v, x) = cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * g),
-                                                cv::saturate_cast<uchar>(kYellow[1] * g),
-                                                cv::saturate_cast<uchar>(kYellow[2] * g));
-        }
+  // Yellow whose brightness carries the texture: hue and saturation stay the cone's.
+  const auto shade = [](double g) {
+    return cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * g),
+                     cv::saturate_cast<uchar>(kYellow[1] * g),
+                     cv::saturate_cast<uchar>(kYellow[2] * g));
+  };
+  std::vector<double> errors, sigmas;
+  for (int t = 0; t < 120; ++t) {
+    const cv::Mat nl = noise(), nr = noise();
+    cv::Mat left = p.image.clone(), right(p.image.size(), CV_8UC3, cv::Scalar(90, 90, 90));
+    for (int v = 150; v < 220; ++v) {
+      for (int u = 300; u < 360; ++u) {
+        if (!in_cone(kBox, u, v)) continue;
+        const double g = (texture(u, v) + nl.at<float>(v, u)) / 150;
+        left.at<cv::Vec3b>(v, u) = shade(g);
+        p.disparity.at<float>(v, u) = 21.f;
       }
-      const auto est = loc.localize(left, right, p.disparity, kBox, core::ConeClass::kYellow);
-      EXPECT_TRUE(est.ok() && est->disparity_refined);
-      if (!est.ok()) continue;
-      errors.push_back(est->disparity_px - d_true);
-      sigmas.push_back(est->disparity_fit_sigma_px);
+      for (int x = 250; x < 345; ++x) {
+        const double g = (texture(x + d_true, v) + nr.at<float>(v, x)) / 150;
+        right.at<cv::Vec3b>(v, x) = shade(g);
+      }
     }
-    double se = 0;
-    for (double e : errors) se += e * e;
-    std::sort(sigmas.begin(), sigmas.end());
-    return std::pair{std::sqrt(se / errors.size()), sigmas[sigmas.size() / 2]};
-  };
-  const auto [rms, sigma] = trials(1.2);
+    const auto est = loc.localize(left, right, p.disparity, kBox, core::ConeClass::kYellow);
+    EXPECT_TRUE(est.ok() && est->disparity_refined);
+    if (!est.ok()) continue;
+    errors.push_back(est->disparity_px - d_true);
+    sigmas.push_back(est->disparity_fit_sigma_px);
+  }
+  double se = 0;
+  for (double e : errors) se += e * e;
+  std::sort(sigmas.begin(), sigmas.end());
+  const double rms = std::sqrt(se / errors.size()), sigma = sigmas[sigmas.size() / 2];
   // 120 trials: the rms is within about 6.5 % of the true spread (1 sigma), so a sigma that
   // is not overconfident gives a ratio below 1.2; counted as independent pixels it is 1.37.
   // The correlation sum is conservative for noise alone (docs/localization.md): not below 0.5.
