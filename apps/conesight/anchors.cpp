@@ -3,10 +3,10 @@
 #include "conesight/detect/anchors.h"
 
 #include <fstream>
-#include <sstream>
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include "commands.h"
 #include "conesight/io/yolo_dataset.h"

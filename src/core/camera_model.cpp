@@ -8,11 +8,12 @@ namespace conesight::core {
 
 std::string CameraIntrinsics::validate() const {
   std::ostringstream why;
-  if (width <= 0 || height <= 0) why << "image size must be positive (got " << width << "x"
-                                     << height << ")";
-  else if (!(fx > 0) || !(fy > 0)) why << "focal length must be positive (got fx=" << fx
-                                       << ", fy=" << fy << ")";
-  else if (!std::isfinite(cx) || !std::isfinite(cy)) why << "principal point must be finite";
+  if (width <= 0 || height <= 0)
+    why << "image size must be positive (got " << width << "x" << height << ")";
+  else if (!(fx > 0) || !(fy > 0))
+    why << "focal length must be positive (got fx=" << fx << ", fy=" << fy << ")";
+  else if (!std::isfinite(cx) || !std::isfinite(cy))
+    why << "principal point must be finite";
   else {
     for (double d : distortion) {
       if (!std::isfinite(d)) {

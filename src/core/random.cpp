@@ -21,8 +21,7 @@ Rng::Rng(std::uint64_t seed) {
   for (auto& s : s_) s = splitmix64(x);
 }
 
-std::uint64_t Rng::derive(std::uint64_t seed, std::uint64_t a, std::uint64_t b,
-                          std::uint64_t c) {
+std::uint64_t Rng::derive(std::uint64_t seed, std::uint64_t a, std::uint64_t b, std::uint64_t c) {
   std::uint64_t x = seed;
   std::uint64_t h = splitmix64(x);
   x = h ^ a;

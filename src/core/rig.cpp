@@ -131,8 +131,7 @@ CameraConfig parse_camera(const Reader& r, const YAML::Node& node, const std::st
       r.fail(key("distortion_model"), "unsupported '" + model + "' (supported: plumb_bob)");
   }
   if (node["distortion_coefficients"]) {
-    const auto D =
-        r.matrix(node["distortion_coefficients"], key("distortion_coefficients"), 1, 5);
+    const auto D = r.matrix(node["distortion_coefficients"], key("distortion_coefficients"), 1, 5);
     for (int i = 0; i < 5; ++i) cam.sensor.distortion[i] = D[i];
   }
   if (node["pixel_size_um"]) {
@@ -155,9 +154,7 @@ CameraConfig parse_camera(const Reader& r, const YAML::Node& node, const std::st
     const YAML::Node roi = node["roi"];
     const std::string rp = key("roi");
     r.only_keys(roi, rp, {"x_offset", "y_offset", "width", "height"});
-    auto field = [&](const char* k) {
-      return roi[k] ? r.integer(roi[k], Reader::join(rp, k)) : 0;
-    };
+    auto field = [&](const char* k) { return roi[k] ? r.integer(roi[k], Reader::join(rp, k)) : 0; };
     cam.roi = {field("x_offset"), field("y_offset"), field("width"), field("height")};
     if (cam.roi.x_offset < 0 || cam.roi.y_offset < 0 || cam.roi.width < 0 || cam.roi.height < 0)
       r.fail(rp, "offsets and size must not be negative");
@@ -231,8 +228,7 @@ double Rig::stereo_baseline() const {
 
 std::string Rig::validate() const {
   if (cameras.empty()) return "cameras: the rig has no camera";
-  if (stereo.left.empty() != stereo.right.empty())
-    return "stereo: needs both 'left' and 'right'";
+  if (stereo.left.empty() != stereo.right.empty()) return "stereo: needs both 'left' and 'right'";
   for (const std::string* n : {&stereo.left, &stereo.right, &mono}) {
     if (!n->empty() && !cameras.count(*n)) return "no camera named '" + *n + "' in cameras";
   }
@@ -245,7 +241,8 @@ std::string Rig::validate() const {
     if (stereo_baseline() < 1e-3) return "stereo: baseline must be at least 1 mm";
   }
   if (!(trigger_rate_hz > 0)) return "trigger_rate_hz: must be positive";
-  if (stereo.left.empty() && mono.empty()) return "the rig needs a 'stereo' pair or a 'mono' camera";
+  if (stereo.left.empty() && mono.empty())
+    return "the rig needs a 'stereo' pair or a 'mono' camera";
   return "";
 }
 
@@ -256,11 +253,10 @@ Rig default_rig() {
   // Stereo: Basler daA1600-60 (1600x1200, 4.5 um) + 12 mm lenses, 1600x640 read-out window
   // starting a little above the horizon, 2x binned on sensor to 800x320, pitched 3 deg down.
   const Roi stereo_roi{0, 380, 1600, 640};
-  rig.cameras["stereo_left"] = make_camera("stereo_left", 1600, 1200, 4.5, 12.0, {0, 0, 0, 0, 0},
-                                           2, stereo_roi, {0.80, 0.05, 1.15}, 3.0);
-  rig.cameras["stereo_right"] = make_camera("stereo_right", 1600, 1200, 4.5, 12.0,
-                                            {0, 0, 0, 0, 0}, 2, stereo_roi, {0.80, -0.05, 1.15},
-                                            3.0);
+  rig.cameras["stereo_left"] = make_camera("stereo_left", 1600, 1200, 4.5, 12.0, {0, 0, 0, 0, 0}, 2,
+                                           stereo_roi, {0.80, 0.05, 1.15}, 3.0);
+  rig.cameras["stereo_right"] = make_camera("stereo_right", 1600, 1200, 4.5, 12.0, {0, 0, 0, 0, 0},
+                                            2, stereo_roi, {0.80, -0.05, 1.15}, 3.0);
   // Mono: Point Grey GS3-U3-23S6C (1920x1200, 5.86 um) + 3.5 mm lens, 1600x640 window with the
   // horizon near its top; mild barrel distortion as wide lenses have.
   rig.cameras["mono"] = make_camera("mono", 1920, 1200, 5.86, 3.5, {-0.03, 0.004, 0, 0, 0}, 1,
@@ -296,8 +292,8 @@ Rig parse_rig(const std::string& yaml_text, const std::string& source) {
     r.only_keys(root["stereo"], "stereo", {"left", "right"});
     rig.stereo.left = r.text(r.require(root["stereo"], "stereo", "left"), "stereo.left");
     rig.stereo.right = r.text(r.require(root["stereo"], "stereo", "right"), "stereo.right");
-    for (const auto& [k, n] : {std::pair{"stereo.left", rig.stereo.left},
-                               std::pair{"stereo.right", rig.stereo.right}}) {
+    for (const auto& [k, n] :
+         {std::pair{"stereo.left", rig.stereo.left}, std::pair{"stereo.right", rig.stereo.right}}) {
       if (!rig.cameras.count(n)) r.fail(k, "names a missing camera '" + n + "'");
     }
   }
@@ -340,8 +336,8 @@ std::string rig_to_yaml(const Rig& rig) {
   out << YAML::Key << "trigger_rate_hz" << YAML::Value << num(rig.trigger_rate_hz);
   if (!rig.stereo.left.empty()) {
     out << YAML::Key << "stereo" << YAML::Value << YAML::BeginMap << YAML::Key << "left"
-        << YAML::Value << rig.stereo.left << YAML::Key << "right" << YAML::Value
-        << rig.stereo.right << YAML::EndMap;
+        << YAML::Value << rig.stereo.left << YAML::Key << "right" << YAML::Value << rig.stereo.right
+        << YAML::EndMap;
   }
   if (!rig.mono.empty()) out << YAML::Key << "mono" << YAML::Value << rig.mono;
   out << YAML::Key << "cameras" << YAML::Value << YAML::BeginMap;
@@ -361,7 +357,8 @@ std::string rig_to_yaml(const Rig& rig) {
         << nums({c.sensor.distortion[0], c.sensor.distortion[1], c.sensor.distortion[2],
                  c.sensor.distortion[3], c.sensor.distortion[4]})
         << YAML::EndMap;
-    if (c.pixel_size_um > 0) out << YAML::Key << "pixel_size_um" << YAML::Value << num(c.pixel_size_um);
+    if (c.pixel_size_um > 0)
+      out << YAML::Key << "pixel_size_um" << YAML::Value << num(c.pixel_size_um);
     if (c.focal_length_mm > 0)
       out << YAML::Key << "focal_length_mm" << YAML::Value << num(c.focal_length_mm);
     out << YAML::Key << "binning_x" << YAML::Value << c.binning;
@@ -370,13 +367,14 @@ std::string rig_to_yaml(const Rig& rig) {
         << "x_offset" << YAML::Value << c.roi.x_offset << YAML::Key << "y_offset" << YAML::Value
         << c.roi.y_offset << YAML::Key << "width" << YAML::Value << c.roi.width << YAML::Key
         << "height" << YAML::Value << c.roi.height << YAML::EndMap;
-    const Mat3 R_vehicle_body = c.T_vehicle_camera.linear() * rotation_body_from_optical().transpose();
+    const Mat3 R_vehicle_body =
+        c.T_vehicle_camera.linear() * rotation_body_from_optical().transpose();
     const Vec3 rpy = rpy_from_rotation(R_vehicle_body) / kDeg;
     const Vec3 t = c.T_vehicle_camera.translation();
     out << YAML::Key << "T_vehicle_camera" << YAML::Value << YAML::BeginMap << YAML::Key
-        << "translation_m" << YAML::Value << YAML::Flow
-        << nums({t.x(), t.y(), t.z()}) << YAML::Key << "rpy_deg" << YAML::Value
-        << YAML::Flow << nums({rpy.x(), rpy.y(), rpy.z()}) << YAML::EndMap;
+        << "translation_m" << YAML::Value << YAML::Flow << nums({t.x(), t.y(), t.z()}) << YAML::Key
+        << "rpy_deg" << YAML::Value << YAML::Flow << nums({rpy.x(), rpy.y(), rpy.z()})
+        << YAML::EndMap;
     out << YAML::EndMap;
   }
   out << YAML::EndMap << YAML::EndMap;

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -90,7 +89,8 @@ cv::Mat Plot::render() const {
     for (std::size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
       const cv::Point p = px(s.x[i], s.y[i]) + offset;
       if (s.markers) cv::circle(clip, p, 4, s.colour, cv::FILLED, cv::LINE_AA);
-      if (s.line && i > 0) cv::line(clip, px(s.x[i - 1], s.y[i - 1]) + offset, p, s.colour, 2, cv::LINE_AA);
+      if (s.line && i > 0)
+        cv::line(clip, px(s.x[i - 1], s.y[i - 1]) + offset, p, s.colour, 2, cv::LINE_AA);
     }
   }
   // Legend.

@@ -4,10 +4,9 @@
 
 #include <algorithm>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <stdexcept>
-
-#include <opencv2/imgcodecs.hpp>
 
 namespace conesight::io {
 namespace {
@@ -16,7 +15,8 @@ namespace fs = std::filesystem;
 
 bool is_image(const fs::path& p) {
   std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".bmp";
 }
 
@@ -39,7 +39,8 @@ YoloDataset open_yolo_dataset(const fs::path& dir) {
     for (const auto& n : names) ds.class_names.push_back(n.as<std::string>());
   } else if (names.IsMap()) {  // {0: blue_cone, 1: ...}
     std::vector<std::pair<int, std::string>> entries;
-    for (const auto& kv : names) entries.emplace_back(kv.first.as<int>(), kv.second.as<std::string>());
+    for (const auto& kv : names)
+      entries.emplace_back(kv.first.as<int>(), kv.second.as<std::string>());
     std::sort(entries.begin(), entries.end());
     for (std::size_t i = 0; i < entries.size(); ++i) {
       if (entries[i].first != static_cast<int>(i))

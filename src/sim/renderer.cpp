@@ -1640,8 +1640,8 @@ RenderOutput Renderer::render(const RenderRequest& req) const {
     cp.visible_pixels = vis[i];
     if (vis[i] > 0)
       // Pixel edges, as docs/conventions.md defines boxes: columns c0..c1 span c0-0.5..c1+0.5.
-      cp.visible_box = core::Box{box[i][0] - 0.5, box[i][1] - 0.5, box[i][2] + 0.5,
-                                 box[i][3] + 0.5};
+      cp.visible_box =
+          core::Box{box[i][0] - 0.5, box[i][1] - 0.5, box[i][2] + 0.5, box[i][3] + 0.5};
     out.cones.push_back(cp);
   }
   return out;

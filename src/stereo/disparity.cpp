@@ -3,7 +3,6 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <opencv2/imgproc.hpp>
-
 #include <stdexcept>
 
 #include "conesight/core/result.h"
@@ -105,8 +104,7 @@ DisparityEstimator::DisparityEstimator(const DisparityOptions& options)
 
 DisparityEstimator::~DisparityEstimator() = default;
 
-core::Result<cv::Mat> DisparityEstimator::compute(const cv::Mat& left,
-                                                  const cv::Mat& right) const {
+core::Result<cv::Mat> DisparityEstimator::compute(const cv::Mat& left, const cv::Mat& right) const {
   if (left.empty() || right.empty()) return core::fail("stereo image is empty");
   if (left.size() != right.size() || left.type() != right.type())
     return core::fail("stereo images differ in size or type");

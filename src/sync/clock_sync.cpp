@@ -53,8 +53,10 @@ void MonoClockTranslator::refit() {
       const auto& b = hull.back();
       const double cross =
           (b.first - a.first) * (q.second - a.second) - (b.second - a.second) * (q.first - a.first);
-      if (cross <= 0) hull.pop_back();  // b lies on or above the segment a-q
-      else break;
+      if (cross <= 0)
+        hull.pop_back();  // b lies on or above the segment a-q
+      else
+        break;
     }
     hull.push_back(q);
   }

@@ -7,7 +7,6 @@
 
 #include <cstdlib>
 #include <fstream>
-
 #include <opencv2/imgcodecs.hpp>
 
 namespace conesight::io {
@@ -16,8 +15,8 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() /
-                     ("conesight_yolo_" + name + "_" + std::to_string(::getpid()));
+  const fs::path p =
+      fs::temp_directory_path() / ("conesight_yolo_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p / "images");
   fs::create_directories(p / "labels");

@@ -56,7 +56,8 @@ TEST(ClockSync, TranslationFollowsTheLowerEnvelopeNotTheMean) {
   // (3 ms mean) must not show: spread of (translated - exposure) well under 0.5 ms.
   double lo = 1e18, hi = -1e18;
   for (std::size_t i = 300; i < timing.size(); ++i) {
-    const double d = double(*tr.translate(timing[i].mono_camera_stamp_ns) - timing[i].exposure_true_ns);
+    const double d =
+        double(*tr.translate(timing[i].mono_camera_stamp_ns) - timing[i].exposure_true_ns);
     lo = std::min(lo, d);
     hi = std::max(hi, d);
   }

@@ -14,12 +14,12 @@ namespace conesight::core {
 
 /// Intrinsics and image size of one camera as its images are delivered.
 struct CameraIntrinsics {
-  int width = 0;       ///< image width in pixels
-  int height = 0;      ///< image height in pixels
-  double fx = 0.0;     ///< focal length in pixels (x)
-  double fy = 0.0;     ///< focal length in pixels (y)
-  double cx = 0.0;     ///< principal point, pixels (x)
-  double cy = 0.0;     ///< principal point, pixels (y)
+  int width = 0;    ///< image width in pixels
+  int height = 0;   ///< image height in pixels
+  double fx = 0.0;  ///< focal length in pixels (x)
+  double fy = 0.0;  ///< focal length in pixels (y)
+  double cx = 0.0;  ///< principal point, pixels (x)
+  double cy = 0.0;  ///< principal point, pixels (y)
   /// OpenCV order k1, k2, p1, p2, k3 (plumb_bob).
   std::array<double, 5> distortion{0, 0, 0, 0, 0};
 

@@ -25,24 +25,24 @@ double iou(const Box& a, const Box& b);
 
 /// One keypoint label.
 struct KeypointLabel {
-  Vec2 pixel{0, 0};      ///< projected position (may be outside the image)
-  bool in_image = false; ///< projection lies inside the image
-  bool visible = false;  ///< in the image and not hidden by another object
+  Vec2 pixel{0, 0};       ///< projected position (may be outside the image)
+  bool in_image = false;  ///< projection lies inside the image
+  bool visible = false;   ///< in the image and not hidden by another object
 };
 
 /// One cone as seen by one camera.
 struct ConeLabel {
-  int cone_id = -1;                  ///< id, unique within the recording
+  int cone_id = -1;  ///< id, unique within the recording
   ConeClass cone_class = ConeClass::kBlue;
-  Vec3 p_cone_in_vehicle{0, 0, 0};   ///< base centre, vehicle frame, m
-  Vec3 p_cone_in_camera{0, 0, 0};    ///< base centre, optical frame, m
-  double distance_m = 0;             ///< |p_cone_in_camera|, m
-  Box box;                           ///< tight box of the visible pixels (>= 1% coverage)
-  Box full_box;                      ///< box of the whole cone as if unoccluded and untruncated
-  int visible_pixels = 0;            ///< pixels where this cone is the nearest surface
-  double occlusion = 0;              ///< fraction of the in-image cone hidden by others, 0..1
-  double truncation = 0;             ///< fraction of the full cone outside the image, 0..1
-  bool upright = true;               ///< false when knocked over
+  Vec3 p_cone_in_vehicle{0, 0, 0};  ///< base centre, vehicle frame, m
+  Vec3 p_cone_in_camera{0, 0, 0};   ///< base centre, optical frame, m
+  double distance_m = 0;            ///< |p_cone_in_camera|, m
+  Box box;                          ///< tight box of the visible pixels (>= 1% coverage)
+  Box full_box;                     ///< box of the whole cone as if unoccluded and untruncated
+  int visible_pixels = 0;           ///< pixels where this cone is the nearest surface
+  double occlusion = 0;             ///< fraction of the in-image cone hidden by others, 0..1
+  double truncation = 0;            ///< fraction of the full cone outside the image, 0..1
+  bool upright = true;              ///< false when knocked over
   std::array<KeypointLabel, kNumKeypoints> keypoints{};
 };
 

@@ -25,10 +25,10 @@ struct CameraConfig {
   std::string name;
   /// Intrinsics at full sensor resolution, before crop and binning (as in ROS camera_info).
   CameraIntrinsics sensor;
-  double pixel_size_um = 0.0;      ///< physical pixel pitch before binning (for noise/info)
-  double focal_length_mm = 0.0;    ///< lens focal length, informational (0 if unknown)
-  int binning = 1;                 ///< binning factor in x and y (1 = none)
-  Roi roi;                         ///< crop applied before binning (full-res pixels)
+  double pixel_size_um = 0.0;    ///< physical pixel pitch before binning (for noise/info)
+  double focal_length_mm = 0.0;  ///< lens focal length, informational (0 if unknown)
+  int binning = 1;               ///< binning factor in x and y (1 = none)
+  Roi roi;                       ///< crop applied before binning (full-res pixels)
   Transform T_vehicle_camera = Transform::Identity();  ///< optical frame -> vehicle frame
 
   /// The camera as its images are delivered: crop, then bin.
@@ -45,8 +45,8 @@ struct StereoPair {
 struct Rig {
   std::string name;
   std::map<std::string, CameraConfig> cameras;
-  StereoPair stereo;       ///< names of the stereo cameras (empty if none)
-  std::string mono;        ///< name of the mono camera (empty if none)
+  StereoPair stereo;              ///< names of the stereo cameras (empty if none)
+  std::string mono;               ///< name of the mono camera (empty if none)
   double trigger_rate_hz = 20.0;  ///< hardware trigger rate for all cameras
 
   /// The camera with that name. Throws std::out_of_range naming it when missing.

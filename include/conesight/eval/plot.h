@@ -3,10 +3,9 @@
 /// Small line/scatter plots drawn with OpenCV, for the evaluation reports (no plotting
 /// library is packaged for C++ on Debian; this keeps the reports dependency-free).
 
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 namespace conesight::eval {
 

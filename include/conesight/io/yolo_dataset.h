@@ -6,10 +6,9 @@
 /// core::parse_cone_class), so datasets with another class order read correctly.
 
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "conesight/core/cone.h"
 #include "conesight/core/labels.h"
@@ -34,9 +33,9 @@ struct YoloSample {
 /// An opened dataset: the class mapping and the list of images (labels are read lazily).
 struct YoloDataset {
   std::filesystem::path root;
-  std::vector<std::string> class_names;      ///< as data.yaml lists them
-  std::vector<core::ConeClass> class_map;    ///< dataset class index -> conesight class
-  std::vector<std::filesystem::path> images; ///< relative to root, sorted
+  std::vector<std::string> class_names;       ///< as data.yaml lists them
+  std::vector<core::ConeClass> class_map;     ///< dataset class index -> conesight class
+  std::vector<std::filesystem::path> images;  ///< relative to root, sorted
 };
 
 /// Opens `dir` (with data.yaml, images/, labels/). Throws std::runtime_error naming the file and

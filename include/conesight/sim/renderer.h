@@ -5,10 +5,9 @@
 
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "conesight/core/camera_model.h"
 #include "conesight/core/labels.h"
@@ -24,9 +23,9 @@ struct SensorOptions {
   double exposure_scale = 1.0;  ///< scene radiance to sensor exposure (auto-exposure result)
   double vignetting = 0.3;      ///< relative fall-off at the image corner, 0..1
   bool motion_blur = true;
-  int jpeg_quality = 0;         ///< 0 = off, else JPEG round trip at this quality (1..100)
-  double gamma = 2.2;           ///< display gamma of the 8-bit output
-  double saturation = 1.0;      ///< colour processing of the camera, 1 = neutral
+  int jpeg_quality = 0;               ///< 0 = off, else JPEG round trip at this quality (1..100)
+  double gamma = 2.2;                 ///< display gamma of the 8-bit output
+  double saturation = 1.0;            ///< colour processing of the camera, 1 = neutral
   core::Vec3 white_balance{1, 1, 1};  ///< per-channel gains (RGB)
   /// Optical blur of lens and demosaicing, Gaussian sigma in output pixels (0 = off).
   double lens_blur_px = 0.6;
@@ -39,7 +38,7 @@ struct RendererOptions {
   int supersampling = 2;        ///< samples per axis on object edges (anti-aliasing), >= 1
   double max_distance_m = 300;  ///< rays beyond this see sky
   bool shadows = true;
-  bool car_body = false;        ///< draw the own car's nose/body in the lower image
+  bool car_body = false;  ///< draw the own car's nose/body in the lower image
 
   std::string validate() const;
 };
@@ -47,20 +46,20 @@ struct RendererOptions {
 /// What to render: a camera at a pose, moving.
 struct RenderRequest {
   core::CameraModel camera;
-  core::Transform T_world_camera = core::Transform::Identity();  ///< optical frame -> world
-  core::Transform T_world_vehicle = core::Transform::Identity(); ///< for the car body
-  core::Vec3 velocity_world{0, 0, 0};  ///< camera linear velocity, m/s (motion blur)
+  core::Transform T_world_camera = core::Transform::Identity();   ///< optical frame -> world
+  core::Transform T_world_vehicle = core::Transform::Identity();  ///< for the car body
+  core::Vec3 velocity_world{0, 0, 0};          ///< camera linear velocity, m/s (motion blur)
   core::Vec3 angular_velocity_world{0, 0, 0};  ///< rad/s (motion blur)
   SensorOptions sensor;
-  std::uint64_t noise_seed = 0;        ///< seeds shot/read noise; same seed, same image
+  std::uint64_t noise_seed = 0;  ///< seeds shot/read noise; same seed, same image
 };
 
 /// Per-cone pixel statistics of one render, from the id buffer.
 struct ConePixels {
   int cone_id = -1;
-  int visible_pixels = 0;      ///< pixels where this cone is the nearest surface
-  int unoccluded_pixels = 0;   ///< in-image pixels the cone would cover with nothing in front
-  core::Box visible_box;       ///< tight box of the visible pixels (pixel edges)
+  int visible_pixels = 0;     ///< pixels where this cone is the nearest surface
+  int unoccluded_pixels = 0;  ///< in-image pixels the cone would cover with nothing in front
+  core::Box visible_box;      ///< tight box of the visible pixels (pixel edges)
 };
 
 /// Id buffer values besides cone ids (>= 0).

@@ -14,14 +14,14 @@ namespace conesight::sim {
 
 /// One cone in the world.
 struct ConeInstance {
-  int id = -1;                                         ///< unique within the scene
+  int id = -1;  ///< unique within the scene
   core::ConeClass cone_class = core::ConeClass::kBlue;
   /// Cone frame (origin at base-plate centre on the ground, z up the axis) to world.
   /// Upright cones only rotate about z; leaning or knocked-over ones tilt.
   core::Transform T_world_cone = core::Transform::Identity();
   bool knocked_over = false;
-  double dirt = 0.0;   ///< 0 clean .. 1 very dirty (darkens and desaturates)
-  double wear = 0.0;   ///< 0 new .. 1 worn (scuffs, duller reflective stripes)
+  double dirt = 0.0;                  ///< 0 clean .. 1 very dirty (darkens and desaturates)
+  double wear = 0.0;                  ///< 0 new .. 1 worn (scuffs, duller reflective stripes)
   std::uint32_t appearance_seed = 0;  ///< per-cone texture variation
 };
 
@@ -76,8 +76,8 @@ struct Environment {
   core::Vec3 sky_horizon{0.75, 0.82, 0.92};  ///< linear RGB
   core::Vec3 asphalt_albedo{0.12, 0.12, 0.13};
   core::Vec3 grass_albedo{0.12, 0.20, 0.07};
-  double wet = 0.0;                          ///< 0 dry .. 1 wet (darker, specular asphalt)
-  std::uint64_t texture_seed = 0;            ///< texture noise of ground and objects
+  double wet = 0.0;                ///< 0 dry .. 1 wet (darker, specular asphalt)
+  std::uint64_t texture_seed = 0;  ///< texture noise of ground and objects
   /// Distance over which aerial perspective (haze) fades objects to the horizon colour
   /// (e-folding length), m; shorter under overcast and haze.
   double haze_distance_m = 900.0;

@@ -6,10 +6,9 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "conesight/core/labels.h"
 #include "conesight/core/rig.h"
@@ -27,7 +26,7 @@ struct SimulatorOptions {
   WorldOptions world;
   ClockOptions clock;
   RendererOptions renderer;
-  SensorOptions sensor;            ///< base sensor settings, randomised when world says so
+  SensorOptions sensor;                  ///< base sensor settings, randomised when world says so
   double camera_height_jitter_m = 0.05;  ///< domain randomisation of the mount, m
   double camera_pitch_jitter_deg = 1.0;  ///< domain randomisation of the mount, degrees
   /// Probability that a recording shows the own car's body in the lower image (domain
@@ -39,21 +38,21 @@ struct SimulatorOptions {
   bool auto_exposure = true;
   double exposure_target_grey = 120.0;
   double exposure_metering_error = 0.15;
-  double max_label_distance_m = 60.0;    ///< cones beyond this are not labelled
-  int min_visible_pixels = 4;            ///< cones with fewer visible pixels are not labelled
+  double max_label_distance_m = 60.0;  ///< cones beyond this are not labelled
+  int min_visible_pixels = 4;          ///< cones with fewer visible pixels are not labelled
   std::uint64_t seed = 0;
-  int frames = 100;                      ///< number of triggers in the recording
-  bool render_depth = true;              ///< dense depth/disparity for the stereo pair
+  int frames = 100;          ///< number of triggers in the recording
+  bool render_depth = true;  ///< dense depth/disparity for the stereo pair
 
   std::string validate() const;
 };
 
 /// One camera's image at one trigger.
 struct CameraFrame {
-  std::string camera;            ///< rig camera name
-  cv::Mat image;                 ///< CV_8UC3 BGR
+  std::string camera;  ///< rig camera name
+  cv::Mat image;       ///< CV_8UC3 BGR
   core::ImageLabels labels;
-  cv::Mat depth;                 ///< CV_32FC1 metres (stereo left only, empty otherwise)
+  cv::Mat depth;  ///< CV_32FC1 metres (stereo left only, empty otherwise)
   core::Transform T_world_camera = core::Transform::Identity();
 };
 
@@ -73,7 +72,7 @@ class Simulator {
   Simulator(const core::Rig& rig, const SimulatorOptions& options);
   ~Simulator();
 
-  const core::Rig& rig() const;        ///< the rig after mount randomisation
+  const core::Rig& rig() const;  ///< the rig after mount randomisation
   const Track& track() const;
   const Scene& scene() const;
   const std::vector<FrameTiming>& timing() const;

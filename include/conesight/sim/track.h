@@ -40,13 +40,13 @@ struct Track {
 /// How tracks are generated.
 struct TrackOptions {
   TrackKind kind = TrackKind::kAutocross;
-  double min_width = 3.0;          ///< rules: track at least 3 m wide
+  double min_width = 3.0;  ///< rules: track at least 3 m wide
   double max_width = 5.0;
-  double max_cone_spacing = 5.0;   ///< rules: cones at most 5 m apart along a side
+  double max_cone_spacing = 5.0;  ///< rules: cones at most 5 m apart along a side
   double min_cone_spacing = 2.0;
-  double autocross_length = 250;   ///< approximate loop length, m
-  double min_turn_radius = 4.5;    ///< tightest hairpin at the centreline, m
-  std::string file;                ///< for kFile: a CSV cone map (see docs/sim-world.md)
+  double autocross_length = 250;  ///< approximate loop length, m
+  double min_turn_radius = 4.5;   ///< tightest hairpin at the centreline, m
+  std::string file;               ///< for kFile: a CSV cone map (see docs/sim-world.md)
 
   std::string validate() const;
 };

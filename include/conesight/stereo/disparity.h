@@ -4,9 +4,8 @@
 /// (paper V-D; the paper computed SGM on an FPGA).
 
 #include <memory>
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "conesight/core/result.h"
 #include "conesight/core/rig.h"
@@ -20,13 +19,13 @@ namespace conesight::stereo {
 struct DisparityOptions {
   enum class Mode { kSgbm, kSgbm3Way, kHh };
   Mode mode = Mode::kSgbm3Way;
-  int block_size = 9;          ///< odd, >= 1
-  int min_disparity = 0;       ///< px
-  int num_disparities = 128;   ///< > 0, multiple of 16; max disparity = min + num - 1
-  int uniqueness_ratio = 5;    ///< percent margin of the best cost over the second
-  int speckle_window = 100;    ///< px, 0 = off
-  int speckle_range = 2;       ///< disparity levels (x16 internally)
-  int disp12_max_diff = 1;     ///< left-right consistency, px (-1 = off)
+  int block_size = 9;         ///< odd, >= 1
+  int min_disparity = 0;      ///< px
+  int num_disparities = 128;  ///< > 0, multiple of 16; max disparity = min + num - 1
+  int uniqueness_ratio = 5;   ///< percent margin of the best cost over the second
+  int speckle_window = 100;   ///< px, 0 = off
+  int speckle_range = 2;      ///< disparity levels (x16 internally)
+  int disp12_max_diff = 1;    ///< left-right consistency, px (-1 = off)
   int pre_filter_cap = 31;
 
   /// Empty when valid, otherwise "key: reason".

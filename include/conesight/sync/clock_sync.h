@@ -15,9 +15,9 @@
 namespace conesight::sync {
 
 struct ClockSyncOptions {
-  int window = 400;               ///< (camera, receive) pairs kept for the fit
-  int min_samples = 8;            ///< translations start after this many pairs
-  double max_restamp_ms = 15.0;   ///< the paper's drop rule
+  int window = 400;              ///< (camera, receive) pairs kept for the fit
+  int min_samples = 8;           ///< translations start after this many pairs
+  double max_restamp_ms = 15.0;  ///< the paper's drop rule
   /// A receive time earlier than the fitted envelope by more than this means the camera clock
   /// jumped (reset, reconnect): the fit restarts, ms.
   double step_detect_ms = 50.0;
@@ -53,7 +53,7 @@ class MonoClockTranslator {
   void refit();
   ClockSyncOptions options_;
   std::deque<std::pair<core::TimeNs, core::TimeNs>> samples_;  // camera, receive
-  core::TimeNs origin_ = 0;  // camera time origin of the fit (keeps doubles precise)
+  core::TimeNs origin_ = 0;        // camera time origin of the fit (keeps doubles precise)
   double offset_ = 0, drift_ = 0;  // host - camera at origin (ns), slope - 1
   bool fitted_ = false;
   int steps_ = 0;
@@ -61,9 +61,9 @@ class MonoClockTranslator {
 
 /// Result of re-stamping one mono frame.
 struct Restamp {
-  bool kept = false;               ///< false: no stereo stamp within max_restamp_ms
-  core::TimeNs stamp_ns = 0;       ///< the nearest stereo stamp
-  core::TimeNs shift_ns = 0;       ///< stamp - translated
+  bool kept = false;          ///< false: no stereo stamp within max_restamp_ms
+  core::TimeNs stamp_ns = 0;  ///< the nearest stereo stamp
+  core::TimeNs shift_ns = 0;  ///< stamp - translated
 };
 
 /// Nearest stereo stamp to `translated_ns` in the sorted `stereo_stamps_ns`; dropped when it is
