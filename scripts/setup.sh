@@ -14,6 +14,7 @@ packages=(
   libbenchmark-dev         # benchmarks
   libgoogle-perftools-dev  # tcmalloc_minimal (libtorch is 2-4x slower with glibc malloc)
   libtorch-dev             # training and inference of the networks
+  clang-format             # the layout check among the tests (scripts/check_format.sh)
 )
 
 missing=()

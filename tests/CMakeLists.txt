@@ -21,3 +21,12 @@ if(TARGET train_tests)
   target_include_directories(train_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
   target_include_directories(train_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 endif()
+# The sources stay as .clang-format lays them out (scripts/setup.sh installs clang-format; the
+# check names each file that drifted).
+find_program(CONESIGHT_CLANG_FORMAT clang-format)
+if(CONESIGHT_CLANG_FORMAT)
+  add_test(NAME format COMMAND ${PROJECT_SOURCE_DIR}/scripts/check_format.sh
+    ${CONESIGHT_CLANG_FORMAT})
+else()
+  message(WARNING "clang-format not found: the layout test is left out (scripts/setup.sh)")
+endif()

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "conesight/core/random.h"
+#include "conesight/core/statistics.h"
 
 namespace conesight::detect {
 
@@ -80,9 +81,7 @@ AnchorResult kmeans_anchors(const std::vector<BoxSize>& boxes, int k, std::uint6
             h.push_back(boxes[i].height);
           }
         if (w.empty()) continue;
-        std::nth_element(w.begin(), w.begin() + w.size() / 2, w.end());
-        std::nth_element(h.begin(), h.begin() + h.size() / 2, h.end());
-        centres[c] = {w[w.size() / 2], h[h.size() / 2]};
+        centres[c] = {core::upper_median(std::move(w)), core::upper_median(std::move(h))};
       }
     }
     const double m = mean_best(boxes, centres);

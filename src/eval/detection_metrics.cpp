@@ -5,6 +5,8 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "conesight/core/statistics.h"
+
 namespace conesight::eval {
 
 DetectionEvaluator::DetectionEvaluator(DetectionMetricsOptions options)
@@ -170,10 +172,9 @@ DetectionMetrics DetectionEvaluator::compute() const {
     m.pr_precision.push_back(double(cum) / (i + 1));
   }
   const auto& edges = options_.height_bin_edges;
+  // An empty bin reports zero, as the JSON always has.
   const auto median = [](std::vector<double> v) {
-    if (v.empty()) return 0.0;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
+    return v.empty() ? 0.0 : core::upper_median(std::move(v));
   };
   for (std::size_t b = 0; b + 1 < edges.size(); ++b) {
     std::vector<double> ious, dx, dy, dw, dh;

@@ -6,17 +6,14 @@
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 
+#include "conesight/core/statistics.h"
+
 namespace conesight::eval {
 
 namespace {
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const std::size_t m = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + m, v.end());
-  if (v.size() % 2) return v[m];
-  return 0.5 * (v[m] + *std::max_element(v.begin(), v.begin() + m));
-}
+// Zero for no crops, as the report has always written it.
+double median(const std::vector<double>& v) { return v.empty() ? 0 : core::median(v); }
 
 double mean(const std::vector<double>& v) {
   return v.empty() ? 0 : std::accumulate(v.begin(), v.end(), 0.0) / v.size();

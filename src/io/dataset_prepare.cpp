@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "conesight/core/statistics.h"
 #include "conesight/io/dataset.h"
 #include "conesight/io/files.h"
 
@@ -14,12 +15,6 @@ namespace conesight::io {
 namespace {
 
 namespace fs = std::filesystem;
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 // Tile origins along one axis: one when the image fits, else evenly spread tiles that cover
 // it with the least overlap.
@@ -55,7 +50,7 @@ double median_box_height(const YoloDataset& ds) {
     for (const auto& b : s->boxes) h.push_back(b.box.height());
   }
   if (h.empty()) throw std::runtime_error(ds.root.string() + ": no boxes");
-  return median(h);
+  return core::upper_median(std::move(h));
 }
 
 PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
@@ -134,7 +129,7 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
       }
     }
   }
-  sum.median_height_out_px = median(heights_out);
+  sum.median_height_out_px = heights_out.empty() ? 0.0 : core::upper_median(std::move(heights_out));
   std::ostringstream yaml;
   yaml << "# conesight dataset prepare of " << ds.root.string() << ": scale " << sum.scale;
   if (o.stretch_x != 1.0) yaml << ", horizontal stretch " << o.stretch_x;

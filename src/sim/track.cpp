@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "conesight/core/random.h"
+#include "conesight/core/statistics.h"
 #include "polyline.h"
 
 namespace conesight::sim {
@@ -680,8 +681,7 @@ Track load_track_csv(const std::string& path) {
   t.kind = TrackKind::kFile;
   t.closed = true;
   t.centreline = centre;
-  std::nth_element(widths.begin(), widths.begin() + widths.size() / 2, widths.end());
-  t.width = widths[widths.size() / 2];
+  t.width = core::upper_median(std::move(widths));
   t.cones = all;
   // Start at the timing line: the big orange cones, else the small orange ones.
   Vec2 sum(0, 0);

@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "conesight/core/statistics.h"
+
 namespace conesight::stereo {
 namespace {
 
@@ -406,8 +408,7 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
   centroid /= chosen_pts.size();
   std::vector<float> ds;
   for (const Point* p : chosen_pts) ds.push_back(p->disparity);
-  std::nth_element(ds.begin(), ds.begin() + ds.size() / 2, ds.end());
-  const double d_median = ds[ds.size() / 2];
+  const double d_median = core::upper_median(std::move(ds));
   est.disparity_px = d_median;
   if (options_.refine_disparity && !right.empty()) {
     // The cone's own pixels: those of the chosen cluster. Taking every box pixel near the
