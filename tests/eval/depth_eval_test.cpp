@@ -4,11 +4,11 @@
 #include "conesight/eval/depth_eval.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 
 #include "conesight/sim/simulator.h"
+#include "support/scratch.h"
 
 namespace conesight::eval {
 namespace {
@@ -38,9 +38,8 @@ TEST(DepthEval, BinsAndSlopeOnKnownNumbers) {
 class OracleEval : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    // CTest runs each test in its own process, possibly in parallel: one directory each.
-    dir_ = std::filesystem::temp_directory_path() /
-           ("conesight_depth_eval_test_" + std::to_string(::getpid()));
+    // The writer creates it, in this process's scratch space (removed at exit).
+    dir_ = testing::scratch_file("depth_eval_recording");
     std::filesystem::remove_all(dir_);
     sim::SimulatorOptions o;
     o.seed = 4242;  // a seed no default run uses

@@ -3,10 +3,11 @@
 #include "conesight/io/dataset_prepare.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+
+#include "support/scratch.h"
 
 namespace conesight::io {
 namespace {
@@ -14,9 +15,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path make_dataset(const std::string& name, const cv::Mat& image, const std::string& labels) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_prepare_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
+  const fs::path p = testing::scratch_dir("prepare_" + name);
   fs::create_directories(p / "images");
   fs::create_directories(p / "labels");
   std::ofstream(p / "data.yaml")

@@ -1,8 +1,6 @@
 #pragma once
 // Hand-made recordings for the io tests: a small rig and synthetic frames with known labels.
 
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
 #include <opencv2/core.hpp>
@@ -12,6 +10,7 @@
 
 #include "conesight/core/rig.h"
 #include "conesight/io/recording.h"
+#include "support/scratch.h"
 
 namespace conesight::io::testing {
 
@@ -137,10 +136,10 @@ inline FrameRecord make_frame(const core::Rig& rig, int k) {
   return f;
 }
 
-/// A fresh, empty temporary directory for one test.
+/// A path for one test's directory in the process's scratch space (tests/support/scratch.h),
+/// not yet created: the writers under test create it.
 inline fs::path temp_dir(const std::string& name) {
-  fs::path p =
-      fs::temp_directory_path() / ("conesight_io_" + name + "_" + std::to_string(::getpid()));
+  const fs::path p = conesight::testing::scratch_file("io_" + name);
   fs::remove_all(p);
   return p;
 }

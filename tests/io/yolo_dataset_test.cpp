@@ -3,11 +3,12 @@
 #include "conesight/io/yolo_dataset.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cstdlib>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+
+#include "support/scratch.h"
 
 namespace conesight::io {
 namespace {
@@ -15,9 +16,7 @@ namespace {
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path p =
-      fs::temp_directory_path() / ("conesight_yolo_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
+  const fs::path p = testing::scratch_dir("yolo_" + name);
   fs::create_directories(p / "images");
   fs::create_directories(p / "labels");
   return p;

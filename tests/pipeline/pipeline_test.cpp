@@ -28,19 +28,14 @@
 #include "conesight/pipeline/time_sync.h"
 #include "conesight/sim/camera_clock.h"
 #include "conesight/sim/simulator.h"
+#include "support/scratch.h"
 
 namespace conesight::pipeline {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path temp_dir(const std::string& name) {
-  const fs::path d =
-      fs::temp_directory_path() / ("conesight_pipeline_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path temp_dir(const std::string& name) { return testing::scratch_dir("pipeline_" + name); }
 
 // ---------------------------------------------------------------------------------------------
 // Binning and cropping

@@ -11,6 +11,8 @@
 #include <fstream>
 #include <set>
 
+#include "support/scratch.h"
+
 namespace conesight::sim {
 namespace {
 
@@ -412,7 +414,7 @@ INSTANTIATE_TEST_SUITE_P(SharedData, CsvTracks,
                                            std::make_pair("fsds_droneport.csv", 132)));
 
 std::string write_temp(const std::string& name, const std::string& text) {
-  const std::string path = (std::filesystem::temp_directory_path() / name).string();
+  const std::string path = testing::scratch_file(name).string();
   std::ofstream(path) << text;
   return path;
 }
