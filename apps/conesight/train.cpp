@@ -14,7 +14,7 @@ struct TrainFlags {
   std::vector<std::string> data, val;
   std::string out, config, preset, optimizer, init;
   std::optional<int> epochs, batch, threads, checkpoint_every;
-  std::optional<double> learning_rate, val_min_height, repeat_threshold;
+  std::optional<double> learning_rate, val_min_height;
   std::optional<std::uint64_t> seed;
   bool resume = false, no_augment = false, quiet = false;
 };
@@ -41,7 +41,6 @@ void run_train_detector(const TrainFlags& f) {
   if (f.checkpoint_every) o.checkpoint_every = *f.checkpoint_every;
   if (f.learning_rate) o.learning_rate = *f.learning_rate;
   if (f.val_min_height) o.val_min_height_px = *f.val_min_height;
-  if (f.repeat_threshold) o.repeat_threshold = *f.repeat_threshold;
   if (f.seed) o.seed = *f.seed;
   o.resume = f.resume;
   if (f.no_augment) o.augment.enabled = false;
@@ -83,9 +82,6 @@ void add_train_command(CLI::App& app) {
   det->add_option("--checkpoint-every", f->checkpoint_every, "Steps between checkpoints (200)");
   det->add_option("--val-min-height", f->val_min_height,
                   "Validation ignores boxes lower than this, px (0)");
-  det->add_option("--repeat-threshold", f->repeat_threshold,
-                  "Repeat-factor sampling: an image holding a class that a fraction f of the "
-                  "images hold is shown max(1, sqrt(T / f)) times an epoch (0: off, default)");
   det->add_option("--seed", f->seed, "Seed of initialisation, order and augmentation (1)");
   det->add_flag("--resume", f->resume, "Continue from OUT/checkpoint");
   det->add_flag("--no-augment", f->no_augment, "Train without augmentation");

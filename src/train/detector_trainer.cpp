@@ -14,7 +14,6 @@
 #include "conesight/train/detector_training.h"
 #include "detect/yolo_net.h"
 #include "detector_loss.h"
-#include "repeat_factor_sampling.h"
 #include "training_util.h"
 
 namespace conesight::train {
@@ -36,9 +35,6 @@ std::string DetectorTrainOptions::validate() const {
     return "loss gains must be >= 0";
   }
   if (std::string why = augment.validate(); !why.empty()) return "augment: " + why;
-  if (!(repeat_threshold >= 0 && repeat_threshold <= 1)) {
-    return "repeat_threshold: must be in 0..1 (0: every image once an epoch)";
-  }
   return {};
 }
 
@@ -51,7 +47,6 @@ struct SampleRef {
 struct Data {
   std::vector<io::YoloDataset> sets;
   std::vector<SampleRef> samples;
-  std::vector<std::uint32_t> class_masks;  ///< per sample, bit c: holds class c (training only)
   std::size_t boxes = 0;
 };
 
@@ -70,12 +65,7 @@ Data open_all(const std::vector<fs::path>& dirs, std::vector<detect::BoxSize>* s
           d.samples.pop_back();
           continue;
         }
-        std::uint32_t mask = 0;
-        for (const auto& b : s->boxes) {
-          sizes->push_back({b.box.width(), b.box.height()});
-          mask |= 1u << static_cast<int>(b.cone_class);
-        }
-        d.class_masks.push_back(mask);
+        for (const auto& b : s->boxes) sizes->push_back({b.box.width(), b.box.height()});
         d.boxes += s->boxes.size();
       }
     }
@@ -286,34 +276,14 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"ignore_iou", o.gains.ignore_iou},
                           {"extra_anchor_iou", o.gains.extra_anchor_iou}}},
                         {"anchor_min_height_px", o.anchor_min_height_px},
-                        {"augment", o.augment.enabled},
-                        {"repeat_threshold", o.repeat_threshold}};
+                        {"augment", o.augment.enabled}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
     std::ofstream(o.out / "options.json") << j.dump(2);
   }
 
   const int n = static_cast<int>(train.samples.size());
-  const std::vector<double> repeat =
-      internal::repeat_factors(train.class_masks, core::kNumConeClasses, o.repeat_threshold);
-  const auto epoch_order_of = [&](int epoch) {
-    core::Rng offset(core::Rng::derive(o.seed, 0x5418, static_cast<std::uint64_t>(epoch)));
-    core::Rng shuffle(core::Rng::derive(o.seed, 0x5417, static_cast<std::uint64_t>(epoch)));
-    return internal::epoch_order(repeat, offset, shuffle);
-  };
-  const int epoch_images = static_cast<int>(epoch_order_of(0).size());
-  if (o.repeat_threshold > 0) {
-    const std::vector<double> rc = internal::class_repeat_factors(
-        train.class_masks, core::kNumConeClasses, o.repeat_threshold);
-    std::string s;
-    for (int c = 0; c < core::kNumConeClasses; ++c)
-      s += std::string(c ? ", " : "") +
-           std::string(core::cone_class_name(static_cast<core::ConeClass>(c))) + " x" +
-           fmt(rc[c], 2);
-    log("repeat-factor sampling (threshold " + fmt(o.repeat_threshold, 3) + "): " + s + "; " +
-        std::to_string(epoch_images) + " images an epoch from " + std::to_string(n));
-  }
-  const int per_epoch = std::max(1, epoch_images / o.batch_size);  // drop the last partial batch
+  const int per_epoch = std::max(1, n / o.batch_size);  // drop the last partial batch
   const int total = per_epoch * o.epochs;
   const nlohmann::json meta = {{"trained", true}, {"train_images", n}};
   double run_start = state.seconds;
@@ -323,22 +293,17 @@ TrainResult train_detector(const DetectorTrainOptions& o,
   int steps_this_run = 0;
   const auto rate_t0 = std::chrono::steady_clock::now();
   for (int epoch = state.epoch; epoch < o.epochs; ++epoch) {
-    const std::vector<int> order = epoch_order_of(epoch);
-    // An image repeated within the epoch is augmented afresh each time: its k-th showing draws
-    // from stream k (the first from the stream a run without repeats uses).
-    std::vector<int> occurrence(order.size());
-    {
-      std::vector<int> seen(n, 0);
-      for (std::size_t i = 0; i < order.size(); ++i) occurrence[i] = seen[order[i]]++;
-    }
+    std::vector<int> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    core::Rng shuffle(core::Rng::derive(o.seed, 0x5417, static_cast<std::uint64_t>(epoch)));
+    for (int i = n - 1; i > 0; --i) std::swap(order[i], order[shuffle.uniform_int(0, i)]);
     double sums[6] = {0, 0, 0, 0, 0, 0};
     int counted = 0;
     for (int b = state.step_in_epoch; b < per_epoch; ++b) {
       std::vector<cv::Mat> images;
       std::vector<std::vector<io::YoloBox>> truth;
       for (int k = 0; k < o.batch_size; ++k) {
-        const int pos = b * o.batch_size + k;
-        const int si = order[pos];
+        const int si = order[b * o.batch_size + k];
         const SampleRef& ref = train.samples[si];
         auto s = io::load_yolo_sample(train.sets[ref.dataset], ref.index);
         if (!s) {
@@ -346,8 +311,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
           continue;
         }
         core::Rng rng(core::Rng::derive(o.seed, static_cast<std::uint64_t>(epoch),
-                                        static_cast<std::uint64_t>(si),
-                                        static_cast<std::uint64_t>(occurrence[pos])));
+                                        static_cast<std::uint64_t>(si)));
         AugmentedSample a =
             augment(s->image, s->boxes, cfg.input_width, cfg.input_height, o.augment, rng);
         images.push_back(a.image);
@@ -566,8 +530,6 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       o.anchor_min_height_px = yaml_scalar<double>(v, f, key);
     else if (key == "val_min_height_px")
       o.val_min_height_px = yaml_scalar<double>(v, f, key);
-    else if (key == "repeat_threshold")
-      o.repeat_threshold = yaml_scalar<double>(v, f, key);
     else
       throw core::ConfigError(f, key, "unknown key");
   }

@@ -501,8 +501,6 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_NE(error_of("loss: {bg: -1}\n").find("'loss.bg': must be >= 0"), std::string::npos);
   EXPECT_NE(error_of("network: {preset: huge}\n").find("'network.preset'"), std::string::npos);
   EXPECT_NE(error_of("batch_size: many\n").find("'batch_size': wrong type"), std::string::npos);
-  EXPECT_NE(error_of("repeat_threshold: 2\n").find("repeat_threshold: must be in 0..1"),
-            std::string::npos);
   EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny}\nloss: {cls: 2}\n"), "no error");
   DetectorTrainOptions o;
   load_train_config(dir / "c.yaml", o);

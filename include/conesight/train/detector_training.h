@@ -43,11 +43,6 @@ struct DetectorTrainOptions : TrainLoopOptions {
   double anchor_min_height_px = 8;
   std::string optimizer = "adam";  ///< "adam" or "sgd" (momentum 0.9, Nesterov)
   double val_min_height_px = 0;    ///< validation ignores smaller boxes (both sides)
-  /// Repeat-factor sampling (LVIS): an image holding a class found in a fraction f of the
-  /// training images is shown max(1, sqrt(repeat_threshold / f)) times an epoch (its rarest
-  /// class decides; each showing augmented afresh), so an epoch grows. 0 (default): every
-  /// image once. In 0..1. Why: the orange classes are in a few per cent of the images.
-  double repeat_threshold = 0;
   LossGains gains;
   AugmentOptions augment;
   /// Empty when valid, otherwise what is wrong.
