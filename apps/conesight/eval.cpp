@@ -23,6 +23,7 @@ struct DepthFlags {
   std::optional<double> outliers;
   std::optional<double> box_jitter;
   std::optional<double> max_distance;
+  std::optional<double> exposure_percentile;
   std::uint64_t seed = 1;
   bool no_ground_fit = false;
   bool no_ground_tracking = false;
@@ -36,6 +37,7 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   if (f.outliers) o.outlier_fraction = *f.outliers;
   if (f.box_jitter) o.box_jitter = *f.box_jitter;
   if (f.max_distance) o.max_distance_m = *f.max_distance;
+  if (f.exposure_percentile) o.cluster.exposure_percentile = *f.exposure_percentile;
   o.seed = f.seed;
   o.ground_fit = !f.no_ground_fit;
   o.ground_tracking = !f.no_ground_tracking;
@@ -173,6 +175,10 @@ void add_eval_command(CLI::App& app) {
                   "Lean it also on the tilt of the plane the stereo cones' feet trace (the "
                   "default, as mono.stereo_cone_ground in the pipeline; left out of "
                   "\"without_stereo_ground\" too). --no-stereo-cone-ground: without it");
+  depth->add_option("--exposure-percentile", flags->exposure_percentile,
+                    "Stereo colour filter: V threshold relative to this percentile of the "
+                    "frame's V (e.g. 0.99; stereo.cluster.exposure_percentile in the pipeline); "
+                    "0: the paper's fixed 0.3 (default)");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

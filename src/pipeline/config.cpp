@@ -85,6 +85,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("stereo.disparity.pre_filter_cap", o.stereo.disparity.pre_filter_cap);
   f("stereo.cluster.min_saturation", o.stereo.cluster.min_saturation);
   f("stereo.cluster.min_value", o.stereo.cluster.min_value);
+  f("stereo.cluster.exposure_percentile", o.stereo.cluster.exposure_percentile);
   f("stereo.cluster.max_points", o.stereo.cluster.max_points);
   f("stereo.cluster.clusters", o.stereo.cluster.clusters);
   f("stereo.cluster.colour_scale_m", o.stereo.cluster.colour_scale_m);

@@ -47,6 +47,25 @@ void hsv(const cv::Vec3b& bgr, double& h, double& s, double& v) {
   }
 }
 
+// The V (max of B, G, R, 0..1) below which `percentile` of the image's pixels lie, from every
+// 4th row and column (20 000 of an 800x320 frame: ~15 us); 1 when percentile is 0 (off).
+double exposure_reference(const cv::Mat& bgr, double percentile) {
+  if (percentile <= 0) return 1.0;
+  std::array<int, 256> hist{};
+  int total = 0;
+  for (int v = 0; v < bgr.rows; v += 4) {
+    const cv::Vec3b* c = bgr.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < bgr.cols; u += 4, ++total) ++hist[std::max({c[u][0], c[u][1], c[u][2]})];
+  }
+  const int above = static_cast<int>(std::floor((1 - percentile) * total));
+  int count = 0, level = 255;
+  for (; level > 0; --level) {
+    count += hist[level];
+    if (count > above) break;
+  }
+  return std::min(1.0, level / 255.0);
+}
+
 double hue_distance(double a, double b) {
   const double d = std::fmod(std::abs(a - b), 360.0);
   return std::min(d, 360.0 - d);
@@ -198,6 +217,8 @@ double cone_hue_deg(core::ConeClass c) {
 std::string ClusterOptions::validate() const {
   if (min_saturation < 0 || min_saturation > 1) return "min_saturation: must be 0..1";
   if (min_value < 0 || min_value > 1) return "min_value: must be 0..1";
+  if (!(exposure_percentile == 0 || (exposure_percentile >= 0.5 && exposure_percentile <= 1)))
+    return "exposure_percentile: must be 0 (off) or 0.5..1";
   if (max_points < 10) return "max_points: must be at least 10";
   if (clusters < 1 || clusters > 8) return "clusters: must be 1..8";
   if (colour_scale_m < 0) return "colour_scale_m: must not be negative";
@@ -262,6 +283,8 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
 
   const auto& k = camera_.intrinsics();
   const double fb = k.fx * baseline_;
+  const double min_value =
+      options_.min_value * exposure_reference(left, options_.exposure_percentile);
   std::vector<Point> pts, pts_hidden;
   int with_disparity = 0;
   for (int v = v0; v <= v1; ++v) {
@@ -272,7 +295,7 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
       ++with_disparity;
       double h, s, val;
       hsv(c[u], h, s, val);
-      if (s < options_.min_saturation || val < options_.min_value) continue;
+      if (s < options_.min_saturation || val < min_value) continue;
       const double z = fb / d[u];
       Point p;
       p.u = u;

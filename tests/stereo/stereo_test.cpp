@@ -338,6 +338,36 @@ TEST(Stereo, TheSubPixelFitsSigmaCountsCorrelatedPixelsAsFewer) {
   EXPECT_GT(rms / sigma, 0.5) << rms << " vs " << sigma;
 }
 
+TEST(Stereo, TheValueFilterCanFollowTheFramesExposure) {
+  // A dim frame: grey road at V 0.16, a brighter sky band (the top 20 rows, 6 % of the
+  // pixels) at V 0.46, and a blue cone at V 0.20 (S 0.82): below the paper's fixed 0.3, above
+  // 0.3 of the frame's bright level.
+  PaintedScene p;
+  p.image.setTo(cv::Scalar(40, 40, 40));
+  p.image.rowRange(0, 20).setTo(cv::Scalar(117, 117, 117));
+  for (int v = 150; v < 220; ++v)
+    for (int u = 300; u < 360; ++u)
+      if (in_cone(kBox, u, v)) p.paint(u, v, {51, 26, 9}, 18.f);
+  // The fixed threshold (the default) drops the whole cone.
+  const auto lost = p.loc.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
+  ASSERT_FALSE(lost.ok());
+  EXPECT_NE(lost.error().message.find("too few coloured points"), std::string::npos);
+  // Relative to the frame's 99th percentile it is kept.
+  ClusterOptions relative;
+  relative.exposure_percentile = 0.99;
+  const ConeClusterLocalizer rel(p.rect.rectified_camera(), p.rect.baseline_m(),
+                                 p.rect.T_vehicle_rectified(), relative);
+  const auto dim = rel.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
+  ASSERT_TRUE(dim.ok()) << dim.error().message;
+  EXPECT_NEAR(dim->disparity_px, 18.0, 0.5);
+  // Fully exposed (a white band, 6 % of the pixels): the fixed threshold again.
+  p.image.rowRange(0, 20).setTo(cv::Scalar(255, 255, 255));
+  EXPECT_FALSE(rel.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue).ok());
+  ClusterOptions bad;
+  bad.exposure_percentile = 0.3;
+  EXPECT_NE(bad.validate().find("exposure_percentile"), std::string::npos);
+}
+
 TEST(Stereo, BadInputFailsWithAReason) {
   const auto& f = frames().frames.front();
   const auto& left = camera(f, "stereo_left");

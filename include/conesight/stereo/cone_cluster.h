@@ -17,6 +17,16 @@ namespace conesight::stereo {
 struct ClusterOptions {
   double min_saturation = 0.3;  ///< HSV S below this is dropped (white/black stripes, asphalt)
   double min_value = 0.3;       ///< HSV V below this is dropped (shadow, black stripe)
+  /// When positive, min_value is taken relative to the frame's exposure: the threshold is
+  /// min_value times the V below which this fraction of the left image's pixels lie (at most
+  /// 1; sampled on every 4th row and column), so that a fully exposed frame is filtered as by
+  /// the paper's fixed 0.3 and a dim one keeps its cones. 0 (default): the fixed threshold.
+  /// Why: a dim, hazy render (the brightest pixels at V 0.46, blue cones at 0.17-0.24) lost
+  /// 227 of its 399 stereo cones to the fixed threshold, where a camera's auto-exposure would
+  /// have kept them; 0.99 recovers them all (docs/localization.md). Not yet the default: it
+  /// changes the filter on every frame that is not fully exposed, and is measured on six
+  /// recordings so far.
+  double exposure_percentile = 0;
   int max_points = 200;         ///< deterministic downsampling above this many points
   int clusters = 3;             ///< k of k-means (cone, background, ground/others)
   double colour_scale_m = 0.5;  ///< metres that one unit of RGB (0..1) weighs in the distance
