@@ -48,7 +48,7 @@ void hsv(const cv::Vec3b& bgr, double& h, double& s, double& v) {
 }
 
 // The V (max of B, G, R, 0..1) below which `percentile` of the image's pixels lie, from every
-// 4th row and column (20 000 of an 800x320 frame: ~15 us); 1 when percentile is 0 (off).
+// 4th row and column (16 000 pixels of an 800x320 frame); 1 when percentile is 0 (off).
 double exposure_reference(const cv::Mat& bgr, double percentile) {
   if (percentile <= 0) return 1.0;
   std::array<int, 256> hist{};
