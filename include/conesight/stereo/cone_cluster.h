@@ -23,9 +23,9 @@ struct ClusterOptions {
   /// the paper's fixed 0.3 and a dim one keeps its cones. 0 (default): the fixed threshold.
   /// Why: a dim, hazy render (the brightest pixels at V 0.46, blue cones at 0.17-0.24) lost
   /// 227 of its 399 stereo cones to the fixed threshold, where a camera's auto-exposure would
-  /// have kept them; 0.99 recovers them all (docs/localization.md). Not yet the default: it
-  /// changes the filter on every frame that is not fully exposed, and is measured on six
-  /// recordings so far.
+  /// have kept them; 0.99 recovers them all and keeps every depth target on 27 recordings
+  /// (docs/localization.md). Not yet the default: the demo's and the pipeline's figures move
+  /// with it and are not yet re-measured.
   double exposure_percentile = 0;
   int max_points = 200;         ///< deterministic downsampling above this many points
   int clusters = 3;             ///< k of k-means (cone, background, ground/others)
