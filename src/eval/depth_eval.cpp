@@ -308,6 +308,8 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
         record_failure(report.stereo, disparity->error().message);
       } else {
         const std::vector<core::Box>& boxes = stereo_boxes;
+        // Both localizers share the filter's options, so one exposure serves them.
+        const double exposure = cluster.exposure_reference(l_img);
         for (std::size_t b = 0; b < left_rec->labels->cones.size(); ++b) {
           const auto& l = left_rec->labels->cones[b];
           if (!scorable(l, o)) continue;
@@ -318,7 +320,7 @@ DepthEvalReport evaluate_depth_oracle(const io::RecordingReader& recording,
                 std::pair{&cluster_raw, &report.stereo_without_bias_correction}}) {
             ++out->attempted;
             const auto est =
-                loc->localize(l_img, r_img, disparity->value(), box, l.cone_class, boxes);
+                loc->localize(l_img, r_img, disparity->value(), box, l.cone_class, boxes, exposure);
             if (!est.ok()) {
               record_failure(*out, est.error().message);
               continue;

@@ -149,6 +149,7 @@ StereoOutput Pipeline::Impl::run_stereo(const cv::Mat& left, const cv::Mat& righ
   const core::Mat3 R = rectifier->T_vehicle_rectified().linear();
   std::vector<core::Box> frame_boxes;
   for (const detect::Detection& d : dets) frame_boxes.push_back(stereo_view.to_source(d.box));
+  const double exposure = cluster->exposure_reference(left);
   for (std::size_t i = 0; i < dets.size(); ++i) {
     const detect::Detection& d = dets[i];
     const core::Box& box = frame_boxes[i];
@@ -156,7 +157,8 @@ StereoOutput Pipeline::Impl::run_stereo(const cv::Mat& left, const cv::Mat& righ
       ++out.rejected["small"];
       continue;
     }
-    const auto est = cluster->localize(left, right, *disparity, box, d.cone_class, frame_boxes);
+    const auto est =
+        cluster->localize(left, right, *disparity, box, d.cone_class, frame_boxes, exposure);
     if (!est.ok()) {  // too few points of the cone's colour: no 3D estimate
       ++out.rejected["cluster"];
       continue;

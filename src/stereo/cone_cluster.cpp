@@ -49,7 +49,7 @@ void hsv(const cv::Vec3b& bgr, double& h, double& s, double& v) {
 
 // The V (max of B, G, R, 0..1) below which `percentile` of the image's pixels lie, from every
 // 4th row and column (16 000 pixels of an 800x320 frame); 1 when percentile is 0 (off).
-double exposure_reference(const cv::Mat& bgr, double percentile) {
+double frame_exposure(const cv::Mat& bgr, double percentile) {
   if (percentile <= 0) return 1.0;
   std::array<int, 256> hist{};
   int total = 0;
@@ -243,6 +243,10 @@ ConeClusterLocalizer::ConeClusterLocalizer(core::CameraModel camera, double base
   if (!(baseline_ > 0)) throw std::invalid_argument("stereo baseline must be positive");
 }
 
+double ConeClusterLocalizer::exposure_reference(const cv::Mat& left) const {
+  return left.type() == CV_8UC3 ? frame_exposure(left, options_.exposure_percentile) : 1.0;
+}
+
 core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& left,
                                                                 const cv::Mat& disparity,
                                                                 const core::Box& box,
@@ -252,7 +256,7 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(const cv::Mat& l
 
 core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
     const cv::Mat& left, const cv::Mat& right, const cv::Mat& disparity, const core::Box& box,
-    core::ConeClass cone_class, const std::vector<core::Box>& frame_boxes) const {
+    core::ConeClass cone_class, const std::vector<core::Box>& frame_boxes, double exposure) const {
   if (left.type() != CV_8UC3) return core::fail("left image must be 8-bit BGR");
   if (!right.empty() && (right.type() != CV_8UC3 || right.size() != left.size()))
     return core::fail("right image must be 8-bit BGR of the left image's size");
@@ -284,7 +288,7 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
   const auto& k = camera_.intrinsics();
   const double fb = k.fx * baseline_;
   const double min_value =
-      options_.min_value * exposure_reference(left, options_.exposure_percentile);
+      options_.min_value * (exposure >= 0 ? exposure : exposure_reference(left));
   std::vector<Point> pts, pts_hidden;
   int with_disparity = 0;
   for (int v = v0; v <= v1; ++v) {

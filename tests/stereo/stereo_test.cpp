@@ -360,6 +360,14 @@ TEST(Stereo, TheValueFilterCanFollowTheFramesExposure) {
   const auto dim = rel.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
   ASSERT_TRUE(dim.ok()) << dim.error().message;
   EXPECT_NEAR(dim->disparity_px, 18.0, 0.5);
+  // The frame's bright level is the sky band's V, once per frame for all its boxes; off: 1.
+  const double exposure = rel.exposure_reference(p.image);
+  EXPECT_NEAR(exposure, 117 / 255.0, 1e-9);
+  EXPECT_EQ(p.loc.exposure_reference(p.image), 1.0);
+  const auto passed =
+      rel.localize(p.image, cv::Mat(), p.disparity, kBox, core::ConeClass::kBlue, {}, exposure);
+  ASSERT_TRUE(passed.ok());
+  EXPECT_EQ(passed->disparity_px, dim->disparity_px);
   // Fully exposed (a white band, 6 % of the pixels): the fixed threshold again.
   p.image.rowRange(0, 20).setTo(cv::Scalar(255, 255, 255));
   EXPECT_FALSE(rel.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue).ok());

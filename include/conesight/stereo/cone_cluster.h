@@ -106,10 +106,18 @@ class ConeClusterLocalizer {
   /// edge lies lower in the image is a cone nearer on the ground, and where it overlaps `box`
   /// it hides this cone, so its pixels are left out (unless that leaves too few points). A
   /// same-coloured cone in front otherwise wins the box of the cone it half hides.
+  /// `exposure`: the frame's `exposure_reference(left_bgr)`, computed once for all its boxes;
+  /// negative (default): computed here.
   core::Result<StereoConeEstimate> localize(const cv::Mat& left_bgr, const cv::Mat& right_bgr,
                                             const cv::Mat& disparity, const core::Box& box,
                                             core::ConeClass cone_class,
-                                            const std::vector<core::Box>& frame_boxes = {}) const;
+                                            const std::vector<core::Box>& frame_boxes = {},
+                                            double exposure = -1) const;
+
+  /// The frame's bright level that ClusterOptions::exposure_percentile scales min_value by
+  /// (V, 0..1; 1 when the option is off). A property of the whole left image: compute it
+  /// once per frame and pass it to `localize`.
+  double exposure_reference(const cv::Mat& left_bgr) const;
 
  private:
   core::CameraModel camera_;
