@@ -177,8 +177,8 @@ void add_eval_command(CLI::App& app) {
                   "\"without_stereo_ground\" too). --no-stereo-cone-ground: without it");
   depth->add_option("--exposure-percentile", flags->exposure_percentile,
                     "Stereo colour filter: V threshold relative to this percentile of the "
-                    "frame's V (e.g. 0.99; stereo.cluster.exposure_percentile in the pipeline); "
-                    "0: the paper's fixed 0.3 (default)");
+                    "frame's V (default 0.99, as stereo.cluster.exposure_percentile in the "
+                    "pipeline); 0: the paper's fixed 0.3");
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });

@@ -71,7 +71,7 @@ stereo:
   cluster:
     min_saturation: 0.3
     min_value: 0.3
-    exposure_percentile: 0  # > 0 (e.g. 0.99): min_value relative to the frame's exposure
+    exposure_percentile: 0.99  # min_value relative to the frame's exposure; 0: fixed
     max_points: 200
     clusters: 3
     colour_scale_m: 0.5

@@ -348,22 +348,24 @@ TEST(Stereo, TheValueFilterCanFollowTheFramesExposure) {
   for (int v = 150; v < 220; ++v)
     for (int u = 300; u < 360; ++u)
       if (in_cone(kBox, u, v)) p.paint(u, v, {51, 26, 9}, 18.f);
-  // The fixed threshold (the default) drops the whole cone.
-  const auto lost = p.loc.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
+  // The paper's fixed threshold (exposure_percentile 0) drops the whole cone.
+  ClusterOptions fixed_options;
+  fixed_options.exposure_percentile = 0;
+  const ConeClusterLocalizer fixed(p.rect.rectified_camera(), p.rect.baseline_m(),
+                                   p.rect.T_vehicle_rectified(), fixed_options);
+  const auto lost = fixed.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
   ASSERT_FALSE(lost.ok());
   EXPECT_NE(lost.error().message.find("too few coloured points"), std::string::npos);
-  // Relative to the frame's 99th percentile it is kept.
-  ClusterOptions relative;
-  relative.exposure_percentile = 0.99;
-  const ConeClusterLocalizer rel(p.rect.rectified_camera(), p.rect.baseline_m(),
-                                 p.rect.T_vehicle_rectified(), relative);
+  // Relative to the frame's 99th percentile (the default) it is kept.
+  EXPECT_EQ(ClusterOptions().exposure_percentile, 0.99);
+  const ConeClusterLocalizer& rel = p.loc;
   const auto dim = rel.localize(p.image, p.disparity, kBox, core::ConeClass::kBlue);
   ASSERT_TRUE(dim.ok()) << dim.error().message;
   EXPECT_NEAR(dim->disparity_px, 18.0, 0.5);
   // The frame's bright level is the sky band's V, once per frame for all its boxes; off: 1.
   const double exposure = rel.exposure_reference(p.image);
   EXPECT_NEAR(exposure, 117 / 255.0, 1e-9);
-  EXPECT_EQ(p.loc.exposure_reference(p.image), 1.0);
+  EXPECT_EQ(fixed.exposure_reference(p.image), 1.0);
   const auto passed =
       rel.localize(p.image, cv::Mat(), p.disparity, kBox, core::ConeClass::kBlue, {}, exposure);
   ASSERT_TRUE(passed.ok());

@@ -20,13 +20,12 @@ struct ClusterOptions {
   /// When positive, min_value is taken relative to the frame's exposure: the threshold is
   /// min_value times the V below which this fraction of the left image's pixels lie (at most
   /// 1; sampled on every 4th row and column), so that a fully exposed frame is filtered as by
-  /// the paper's fixed 0.3 and a dim one keeps its cones. 0 (default): the fixed threshold.
+  /// the paper's fixed 0.3 and a dim one keeps its cones. 0: the paper's fixed threshold.
   /// Why: a dim, hazy render (the brightest pixels at V 0.46, blue cones at 0.17-0.24) lost
   /// 227 of its 399 stereo cones to the fixed threshold, where a camera's auto-exposure would
   /// have kept them; 0.99 recovers them all and keeps every depth target on 27 recordings
-  /// (docs/localization.md). Not yet the default: the demo's and the pipeline's figures move
-  /// with it and are not yet re-measured.
-  double exposure_percentile = 0;
+  /// (docs/localization.md).
+  double exposure_percentile = 0.99;
   int max_points = 200;         ///< deterministic downsampling above this many points
   int clusters = 3;             ///< k of k-means (cone, background, ground/others)
   double colour_scale_m = 0.5;  ///< metres that one unit of RGB (0..1) weighs in the distance
