@@ -68,13 +68,25 @@ if [[ " $stages " == *" train "* ]]; then
   # Stage 2: 12 more epochs from stage 1 (configs/train/detector_stage2.yaml).
   resume=()
   if [[ -f "$work/train2/checkpoint/state.json" ]]; then resume=(--resume); fi
-  "$cs" train detector "${args[@]}" --init "$work/train/model.pt" \
-    --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 \
-    --threads 2 --out "$work/train2" "${resume[@]}"
+  if [[ ! -f "$work/train2/model.pt" ]]; then
+    "$cs" train detector "${args[@]}" --init "$work/train/model.pt" \
+      --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 \
+      --threads 2 --out "$work/train2" "${resume[@]}"
+  fi
+  # Stage 3: 4 epochs more from stage 2 at 2e-4 (stage 2's configuration otherwise): the
+  # cosine schedule's tail, worth +0.007 synthetic mAP (docs/detector.md "A third stage").
+  resume=()
+  if [[ -f "$work/train3/checkpoint/state.json" ]]; then resume=(--resume); fi
+  if [[ ! -f "$work/train3/model.pt" ]]; then
+    "$cs" train detector "${args[@]}" --init "$work/train2/model.pt" \
+      --config "$root/configs/train/detector_stage2.yaml" --learning-rate 2e-4 --epochs 4 \
+      --batch 8 --seed 5 --threads 2 --out "$work/train3" "${resume[@]}"
+  fi
   mkdir -p "$root/models/detector"
-  cp "$work/train2/model.pt" "$root/models/detector/compact.pt"
+  cp "$work/train3/model.pt" "$root/models/detector/compact.pt"
   cp "$work/train/log.csv" "$root/models/detector/compact_train_log_stage1.csv"
   cp "$work/train2/log.csv" "$root/models/detector/compact_train_log_stage2.csv"
+  cp "$work/train3/log.csv" "$root/models/detector/compact_train_log_stage3.csv"
 fi
 
 if [[ " $stages " == *" eval "* ]]; then
