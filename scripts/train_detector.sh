@@ -74,7 +74,7 @@ if [[ " $stages " == *" train "* ]]; then
       --threads 2 --out "$work/train2" "${resume[@]}"
   fi
   # Stage 3: 4 epochs more from stage 2 at 2e-4 (stage 2's configuration otherwise): the
-  # cosine schedule's tail, worth +0.007 synthetic mAP (docs/detector.md "A third stage").
+  # cosine schedule's tail, worth +0.006 synthetic mAP (docs/detector.md "A third stage").
   resume=()
   if [[ -f "$work/train3/checkpoint/state.json" ]]; then resume=(--resume); fi
   if [[ ! -f "$work/train3/model.pt" ]]; then
