@@ -58,11 +58,13 @@ void cluster(benchmark::State& state, bool refine) {
   const stereo::ConeClusterLocalizer loc(rect.rectified_camera(), rect.baseline_m(),
                                          rect.T_vehicle_rectified(), o);
   const auto& cones = f.left->labels.cones;
+  // Once per frame, as the pipeline does (BM_ExposureReferencePerFrame times it).
+  const double exposure = loc.exposure_reference(f.left->image);
   std::size_t i = 0;
   for (auto _ : state) {
     const auto& l = cones[i++ % cones.size()];
-    benchmark::DoNotOptimize(
-        loc.localize(f.left->image, f.right->image, f.disparity, l.box, l.cone_class));
+    benchmark::DoNotOptimize(loc.localize(f.left->image, f.right->image, f.disparity, l.box,
+                                          l.cone_class, {}, exposure));
   }
   state.counters["cones_in_frame"] = static_cast<double>(cones.size());
 }
@@ -70,6 +72,15 @@ void BM_ClusterPerCone(benchmark::State& s) { cluster(s, false); }
 void BM_ClusterPerConeRefined(benchmark::State& s) { cluster(s, true); }
 BENCHMARK(BM_ClusterPerCone)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ClusterPerConeRefined)->Unit(benchmark::kMicrosecond);
+
+void BM_ExposureReferencePerFrame(benchmark::State& state) {
+  const Fixture& f = fixture();
+  const stereo::StereoRectifier rect(f.sim->rig());
+  const stereo::ConeClusterLocalizer loc(rect.rectified_camera(), rect.baseline_m(),
+                                         rect.T_vehicle_rectified());
+  for (auto _ : state) benchmark::DoNotOptimize(loc.exposure_reference(f.left->image));
+}
+BENCHMARK(BM_ExposureReferencePerFrame)->Unit(benchmark::kMicrosecond);
 
 // The road's tilt needs a textured road (the direct fit refuses a smooth one): seed 5's.
 const Fixture& textured_fixture() {
