@@ -63,7 +63,7 @@ double frame_exposure(const cv::Mat& bgr, double percentile) {
     count += hist[level];
     if (count > above) break;
   }
-  return std::min(1.0, level / 255.0);
+  return level / 255.0;
 }
 
 double hue_distance(double a, double b) {
