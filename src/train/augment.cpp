@@ -13,7 +13,7 @@ std::string AugmentOptions::validate() const {
   if (!(aspect >= 0 && aspect < 1)) return "aspect: must be in [0, 1)";
   auto prob = [](double p) { return p >= 0 && p <= 1; };
   if (!prob(flip_probability) || !prob(blur_probability) || !prob(noise_probability) ||
-      !prob(jpeg_probability) || !prob(occlusion_probability)) {
+      !prob(jpeg_probability) || !prob(occlusion_probability) || !prob(distractor_probability)) {
     return "probabilities must be in 0..1";
   }
   if (!(hue_shift_deg >= 0 && hue_shift_deg <= 20)) {
@@ -22,6 +22,7 @@ std::string AugmentOptions::validate() const {
   if (!(saturation >= 0 && saturation < 1) || !(value >= 0 && value < 1)) {
     return "saturation, value: must be in [0, 1)";
   }
+  if (max_distractors < 1 || max_distractors > 50) return "max_distractors: must be in 1..50";
   if (!(min_visible_fraction > 0 && min_visible_fraction <= 1)) {
     return "min_visible_fraction: must be in (0, 1]";
   }
@@ -93,7 +94,121 @@ void occlude(cv::Mat& img, const std::vector<io::YoloBox>& boxes, core::Rng& rng
   }
 }
 
+// Colours a distractor is drawn in: the cones' own (what the detector must learn to refuse
+// when the shape is wrong) and the overlays' and signs' usual ones. BGR.
+const cv::Scalar kDistractorColours[] = {
+    {200, 90, 20},   {30, 200, 240}, {20, 120, 250}, {40, 40, 220},  {60, 200, 60},
+    {240, 240, 240}, {30, 30, 30},   {200, 200, 60}, {160, 60, 200}, {90, 170, 230}};
+
+cv::Scalar distractor_colour(core::Rng& rng) {
+  const cv::Scalar& c = kDistractorColours[rng.uniform_int(0, std::size(kDistractorColours) - 1)];
+  auto j = [&](double v) { return std::clamp(v + rng.uniform(-30, 30), 0.0, 255.0); };
+  return {j(c[0]), j(c[1]), j(c[2])};
+}
+
+cv::Point random_point(const cv::Mat& img, core::Rng& rng) {
+  return {rng.uniform_int(0, img.cols - 1), rng.uniform_int(0, img.rows - 1)};
+}
+
+// One distractor into `layer`, its footprint into `mask`.
+void draw_distractor(cv::Mat& layer, cv::Mat& mask, core::Rng& rng) {
+  const cv::Scalar colour = distractor_colour(rng);
+  const double size = std::exp(rng.uniform(std::log(6.0), std::log(120.0)));  // px
+  const cv::Point c = random_point(layer, rng);
+  auto both = [&](auto&& draw) {
+    draw(layer, colour);
+    draw(mask, cv::Scalar(255));
+  };
+  switch (rng.uniform_int(0, 4)) {
+    case 0: {  // an overlay curve: a track map's line, a speed trace
+      std::vector<cv::Point> pts;
+      const double r = size * rng.uniform(0.5, 2.0), phase = rng.uniform(0, 6.3);
+      const double wobble = rng.uniform(0.1, 0.5), turns = rng.uniform(0.5, 1.0);
+      for (int i = 0; i <= 60; ++i) {
+        const double t = phase + turns * 6.2832 * i / 60.0;
+        const double rr = r * (1 + wobble * std::sin(3 * t + phase));
+        pts.emplace_back(c.x + static_cast<int>(rr * std::cos(t)),
+                         c.y + static_cast<int>(0.6 * rr * std::sin(t)));
+      }
+      const int thickness = rng.uniform_int(1, 3);
+      both([&](cv::Mat& m, const cv::Scalar& s) {
+        cv::polylines(m, pts, false, s, thickness, cv::LINE_AA);
+      });
+      break;
+    }
+    case 1: {  // text: lap times, a speed, a sponsor
+      std::string text;
+      const int n = rng.uniform_int(1, 6);
+      for (int i = 0; i < n; ++i) {
+        text += rng.bernoulli(0.6) ? static_cast<char>('0' + rng.uniform_int(0, 9))
+                                   : static_cast<char>('A' + rng.uniform_int(0, 25));
+      }
+      const double scale = std::clamp(size / 40.0, 0.3, 2.5);
+      const int thickness = rng.uniform_int(1, 3);
+      both([&](cv::Mat& m, const cv::Scalar& s) {
+        cv::putText(m, text, c, cv::FONT_HERSHEY_SIMPLEX, scale, s, thickness, cv::LINE_AA);
+      });
+      break;
+    }
+    case 2: {  // a button, a light, a round sign
+      const cv::Size axes(std::max(2, static_cast<int>(size * rng.uniform(0.2, 0.6))),
+                          std::max(2, static_cast<int>(size * rng.uniform(0.2, 0.6))));
+      const double angle = rng.uniform(0, 180);
+      both([&](cv::Mat& m, const cv::Scalar& s) {
+        cv::ellipse(m, c, axes, angle, 0, 360, s, cv::FILLED, cv::LINE_AA);
+      });
+      break;
+    }
+    case 3: {  // a sign, a banner, a panel: a rectangle, upright or lying
+      const cv::RotatedRect r(
+          cv::Point2f(c), cv::Size2f(size * rng.uniform(0.2, 1.0), size * rng.uniform(0.2, 1.0)),
+          static_cast<float>(rng.uniform(-20, 20)));
+      cv::Point2f v[4];
+      r.points(v);
+      const std::vector<cv::Point> pts(v, v + 4);
+      both([&](cv::Mat& m, const cv::Scalar& s) { cv::fillConvexPoly(m, pts, s, cv::LINE_AA); });
+      break;
+    }
+    default: {  // a glove, a bag, a bush: an irregular blob of 5..9 corners
+      std::vector<cv::Point> pts;
+      const int n = rng.uniform_int(5, 9);
+      for (int i = 0; i < n; ++i) {
+        const double t = 6.2832 * (i + rng.uniform(-0.3, 0.3)) / n;
+        const double rr = 0.5 * size * rng.uniform(0.5, 1.0);
+        pts.emplace_back(c.x + static_cast<int>(rr * std::cos(t)),
+                         c.y + static_cast<int>(rr * std::sin(t)));
+      }
+      both([&](cv::Mat& m, const cv::Scalar& s) {
+        cv::fillPoly(m, std::vector<std::vector<cv::Point>>{pts}, s, cv::LINE_AA);
+      });
+    }
+  }
+}
+
 }  // namespace
+
+void add_distractors(cv::Mat& img, const std::vector<io::YoloBox>& boxes, const AugmentOptions& o,
+                     core::Rng& rng) {
+  if (img.empty()) return;
+  cv::Mat layer(img.size(), CV_8UC3, cv::Scalar::all(0));
+  cv::Mat mask(img.size(), CV_8UC1, cv::Scalar(0));
+  const int n = rng.uniform_int(1, o.max_distractors);
+  for (int i = 0; i < n; ++i) draw_distractor(layer, mask, rng);
+  // The cones stay as labelled: nothing is drawn on a box or within 2 px of it.
+  for (const auto& b : boxes) {
+    const cv::Rect r = cv::Rect(cv::Point(static_cast<int>(std::floor(b.box.x_min)) - 2,
+                                          static_cast<int>(std::floor(b.box.y_min)) - 2),
+                                cv::Point(static_cast<int>(std::ceil(b.box.x_max)) + 3,
+                                          static_cast<int>(std::ceil(b.box.y_max)) + 3)) &
+                       cv::Rect(0, 0, img.cols, img.rows);
+    if (r.area() > 0) mask(r).setTo(0);
+  }
+  // See-through like an overlay or solid like a sign.
+  const double alpha = rng.bernoulli(0.5) ? 1.0 : rng.uniform(0.5, 0.9);
+  cv::Mat blended;
+  cv::addWeighted(layer, alpha, img, 1 - alpha, 0, blended);
+  blended.copyTo(img, mask);
+}
 
 AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes, int out_w,
                         int out_h, const AugmentOptions& o, core::Rng& rng) {
@@ -144,6 +259,11 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
   }
   if (flip) cv::flip(out.image, out.image, 1);
   if (o.enabled) {
+    // Drawn before the photometric step, so that they blur and compress as the scene does.
+    // No draw at all when off, so that runs without distractors repeat their random stream.
+    if (o.distractor_probability > 0 && rng.bernoulli(o.distractor_probability)) {
+      add_distractors(out.image, out.boxes, o, rng);
+    }
     augment_photometric(out.image, o, rng);
     if (rng.bernoulli(o.occlusion_probability)) occlude(out.image, out.boxes, rng);
   }

@@ -28,6 +28,12 @@ struct AugmentOptions {
   double noise_probability = 0.3;      ///< Gaussian noise, sigma 2..7 grey levels
   double jpeg_probability = 0.3;       ///< re-compression at quality 35..90
   double occlusion_probability = 0.3;  ///< per image: cover 15..40% of up to 2 cones
+  /// Per image: draw 1..max_distractors things that are not cones, away from every cone box
+  /// (add_distractors). Real onboard frames carry what the simulator's scenes do not: drawn-on
+  /// overlays (a track map, lap times), the car's own cockpit (buttons, gloves), signs and
+  /// posters. 0 (the default) leaves the random stream as it was, so runs without it repeat.
+  double distractor_probability = 0;
+  int max_distractors = 6;
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
   double min_visible_fraction = 0.4;
   double min_box_height_px = 2.5;
@@ -45,6 +51,14 @@ struct AugmentedSample {
 /// options.enabled false: no change but padding/cropping at the top-left (validation).
 AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes, int out_width,
                         int out_height, const AugmentOptions& options, core::Rng& rng);
+
+/// Draws 1..options.max_distractors random non-cone things on `image` (BGR 8-bit): overlay
+/// curves and text in cone colours among others, filled ellipses, rectangles and irregular
+/// polygons (never a tapered triangle), opaque or see-through. No pixel of a box in `boxes`
+/// (pixel edges, conesight's box convention), grown by 2 px, is touched, so the labels stay
+/// true.
+void add_distractors(cv::Mat& image, const std::vector<io::YoloBox>& boxes,
+                     const AugmentOptions& options, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
 /// saturation, value, blur, noise and JPEG as `options` say (geometry and occlusion are not

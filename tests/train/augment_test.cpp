@@ -1,0 +1,116 @@
+// Scope: train — the distractor augmentation: it draws on the image but never on a cone's box,
+// repeats with the seed, is off by default without changing the random stream, and its
+// options are validated.
+#include "conesight/train/augment.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "conesight/core/random.h"
+
+namespace conesight::train {
+namespace {
+
+// An 800x320 grey road with four cone-sized boxes painted in the cones' colours.
+cv::Mat scene(std::vector<io::YoloBox>& boxes) {
+  cv::Mat img(320, 800, CV_8UC3, cv::Scalar(110, 110, 110));
+  const core::Box b[] = {
+      {100, 150, 120, 180}, {300, 140, 330, 190}, {500, 200, 560, 290}, {700, 120, 708, 133}};
+  for (const auto& x : b) {
+    boxes.push_back({core::ConeClass::kBlue, x});
+    cv::rectangle(img, cv::Point(static_cast<int>(x.x_min), static_cast<int>(x.y_min)),
+                  cv::Point(static_cast<int>(x.x_max), static_cast<int>(x.y_max)),
+                  cv::Scalar(200, 80, 20), cv::FILLED);
+  }
+  return img;
+}
+
+cv::Mat box_mask(const cv::Mat& img, const std::vector<io::YoloBox>& boxes) {
+  cv::Mat m(img.size(), CV_8UC1, cv::Scalar(0));
+  for (const auto& b : boxes) {
+    m(cv::Rect(cv::Point(static_cast<int>(b.box.x_min), static_cast<int>(b.box.y_min)),
+               cv::Point(static_cast<int>(b.box.x_max) + 1, static_cast<int>(b.box.y_max) + 1)))
+        .setTo(255);
+  }
+  return m;
+}
+
+int changed_pixels(const cv::Mat& a, const cv::Mat& b, const cv::Mat& where) {
+  cv::Mat diff, any;
+  cv::absdiff(a, b, diff);
+  cv::cvtColor(diff, any, cv::COLOR_BGR2GRAY);
+  cv::Mat changed = any > 0;
+  changed &= where;
+  return cv::countNonZero(changed);
+}
+
+TEST(Distractors, DrawOnTheSceneButNeverOnAConeBox) {
+  std::vector<io::YoloBox> boxes;
+  const cv::Mat original = scene(boxes);
+  const cv::Mat in_boxes = box_mask(original, boxes);
+  const cv::Mat outside = ~in_boxes;
+  AugmentOptions o;
+  o.max_distractors = 12;
+  int drawn_on = 0;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    cv::Mat img = original.clone();
+    core::Rng rng(seed);
+    add_distractors(img, boxes, o, rng);
+    EXPECT_EQ(changed_pixels(img, original, in_boxes), 0) << "seed " << seed;
+    if (changed_pixels(img, original, outside) > 0) ++drawn_on;
+    if (seed == 1 && std::getenv("CONESIGHT_TEST_DUMP")) {
+      cv::imwrite(std::string(std::getenv("CONESIGHT_TEST_DUMP")) + "/distractors.png", img);
+    }
+  }
+  // Everything drawn may fall off the image or on a box now and then, not most of the time.
+  EXPECT_GE(drawn_on, 36);
+}
+
+TEST(Distractors, RepeatWithTheSeedAndAreOffByDefault) {
+  std::vector<io::YoloBox> boxes;
+  const cv::Mat original = scene(boxes);
+  AugmentOptions o;
+  EXPECT_EQ(o.distractor_probability, 0);
+  auto run = [&](const AugmentOptions& opt, std::uint64_t seed) {
+    core::Rng rng(seed);
+    return augment(original, boxes, 800, 320, opt, rng);
+  };
+  // Off: the same image and boxes as before the option existed, draw for draw; on: another
+  // image, the same boxes (nothing moved), and the same one again for the same seed.
+  const AugmentedSample off = run(o, 7);
+  AugmentOptions on = o;
+  on.distractor_probability = 1;
+  const AugmentedSample a = run(on, 7), b = run(on, 7);
+  ASSERT_EQ(a.boxes.size(), off.boxes.size());
+  for (size_t i = 0; i < a.boxes.size(); ++i) {
+    EXPECT_DOUBLE_EQ(a.boxes[i].box.x_min, off.boxes[i].box.x_min);
+    EXPECT_DOUBLE_EQ(a.boxes[i].box.y_max, off.boxes[i].box.y_max);
+  }
+  EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_L1), 0);
+  EXPECT_GT(cv::norm(a.image, off.image, cv::NORM_L1), 0);
+  // A seed's stream without the option is the stream of the same seed before it: the first
+  // draws of the generator after augment() are the same with probability 0 and unset.
+  AugmentOptions zero = o;
+  zero.distractor_probability = 0;
+  core::Rng r1(11), r2(11);
+  augment(original, boxes, 800, 320, o, r1);
+  augment(original, boxes, 800, 320, zero, r2);
+  EXPECT_EQ(r1.next_u64(), r2.next_u64());
+}
+
+TEST(Distractors, BadOptionsAreNamed) {
+  AugmentOptions o;
+  o.distractor_probability = 1.5;
+  EXPECT_NE(o.validate().find("probabilities"), std::string::npos);
+  o.distractor_probability = 0.5;
+  o.max_distractors = 0;
+  EXPECT_NE(o.validate().find("max_distractors"), std::string::npos);
+  o.max_distractors = 6;
+  EXPECT_EQ(o.validate(), "");
+}
+
+}  // namespace
+}  // namespace conesight::train
