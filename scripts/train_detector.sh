@@ -73,13 +73,13 @@ if [[ " $stages " == *" train "* ]]; then
       --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 \
       --threads 2 --out "$work/train2" "${resume[@]}"
   fi
-  # Stage 3: 4 epochs more from stage 2 at 2e-4 (stage 2's configuration otherwise): the
-  # cosine schedule's tail, worth +0.006 synthetic mAP (docs/detector.md "A third stage").
+  # Stage 3: 4 epochs more from stage 2 at 2e-4, with distractors drawn on half the images
+  # (configs/train/detector_stage3.yaml; docs/detector.md "A third stage").
   resume=()
   if [[ -f "$work/train3/checkpoint/state.json" ]]; then resume=(--resume); fi
   if [[ ! -f "$work/train3/model.pt" ]]; then
     "$cs" train detector "${args[@]}" --init "$work/train2/model.pt" \
-      --config "$root/configs/train/detector_stage2.yaml" --learning-rate 2e-4 --epochs 4 \
+      --config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4 \
       --batch 8 --seed 5 --threads 2 --out "$work/train3" "${resume[@]}"
   fi
   mkdir -p "$root/models/detector"

@@ -1,0 +1,9 @@
+# Third stage of the shipped detector's recipe (scripts/train_detector.sh): stage 2's wider
+# horizontal stretch, plus distractors drawn away from the cones on half the images (overlay
+# curves and text, buttons, signs, blobs in the cones' colours among others; train::
+# add_distractors), because real onboard frames carry such things and the simulator's scenes
+# do not. The learning rate comes from the command line.
+warmup_steps: 50
+augment:
+  aspect: 0.45
+  distractor_probability: 0.25
