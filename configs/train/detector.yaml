@@ -43,3 +43,5 @@ augment:
   noise_probability: 0.3
   jpeg_probability: 0.3
   occlusion_probability: 0.3
+  distractor_probability: 0  # draw non-cone things (overlays, buttons, signs) away from the cones
+  max_distractors: 6         # ... 1 to this many per image (the recipe's stage 3: 0.25)
