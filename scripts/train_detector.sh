@@ -73,7 +73,7 @@ if [[ " $stages " == *" train "* ]]; then
       --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 \
       --threads 2 --out "$work/train2" "${resume[@]}"
   fi
-  # Stage 3: 4 epochs more from stage 2 at 2e-4, with distractors drawn on half the images
+  # Stage 3: 4 epochs more from stage 2 at 2e-4, with distractors on a quarter of the images
   # (configs/train/detector_stage3.yaml; docs/detector.md "A third stage").
   resume=()
   if [[ -f "$work/train3/checkpoint/state.json" ]]; then resume=(--resume); fi

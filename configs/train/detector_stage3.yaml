@@ -1,5 +1,5 @@
 # Third stage of the shipped detector's recipe (scripts/train_detector.sh): stage 2's wider
-# horizontal stretch, plus distractors drawn away from the cones on half the images (overlay
+# horizontal stretch, plus distractors drawn away from the cones on a quarter of the images (overlay
 # curves and text, buttons, signs, blobs in the cones' colours among others; train::
 # add_distractors), because real onboard frames carry such things and the simulator's scenes
 # do not. The learning rate comes from the command line.

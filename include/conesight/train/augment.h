@@ -33,7 +33,7 @@ struct AugmentOptions {
   /// overlays (a track map, lap times), the car's own cockpit (buttons, gloves), signs and
   /// posters. 0 (the default) leaves the random stream as it was, so runs without it repeat.
   double distractor_probability = 0;
-  int max_distractors = 6;
+  int max_distractors = 6;  ///< at most this many per image, 1..50
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
   double min_visible_fraction = 0.4;
   double min_box_height_px = 2.5;
