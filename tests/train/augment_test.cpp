@@ -91,14 +91,14 @@ TEST(Distractors, RepeatWithTheSeedAndAreOffByDefault) {
   }
   EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_L1), 0);
   EXPECT_GT(cv::norm(a.image, off.image, cv::NORM_L1), 0);
-  // A seed's stream without the option is the stream of the same seed before it: the first
-  // draws of the generator after augment() are the same with probability 0 and unset.
-  AugmentOptions zero = o;
-  zero.distractor_probability = 0;
-  core::Rng r1(11), r2(11);
-  augment(original, boxes, 800, 320, o, r1);
-  augment(original, boxes, 800, 320, zero, r2);
-  EXPECT_EQ(r1.next_u64(), r2.next_u64());
+  // Off draws nothing, so a seed's run is what it was before the option existed. A share so
+  // small that it never fires still draws its coin, which shifts every later draw (the
+  // colour jitter): the image differs from the one at 0. Were the coin drawn at 0 too, the
+  // two would be the same.
+  AugmentOptions tiny = o;
+  tiny.distractor_probability = 1e-12;
+  const AugmentedSample shifted = run(tiny, 7);
+  EXPECT_GT(cv::norm(shifted.image, off.image, cv::NORM_L1), 0);
 }
 
 TEST(Distractors, BadOptionsAreNamed) {
