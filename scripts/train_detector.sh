@@ -29,13 +29,19 @@ track_of() {
   esac
 }
 
-make_split() {  # split first_seed last_seed frames
-  local split=$1 first=$2 last=$3 frames=$4
+# The large orange cones stand mostly on the acceleration and skidpad tracks, 10 of the 40
+# training recordings: stage 4 sees 8 more of those two (seeds 140..147).
+large_orange_track_of() {
+  if (( $1 % 2 == 0 )); then echo acceleration; else echo skidpad; fi
+}
+
+make_split() {  # split first_seed last_seed frames [track_function]
+  local split=$1 first=$2 last=$3 frames=$4 track_fn=${5:-track_of}
   for seed in $(seq "$first" "$last"); do
     local rec="$work/recordings/$split-$seed"
     if [[ ! -f "$work/prepared/$split-stereo-$seed/data.yaml" ]]; then
-      echo "== $split seed $seed: $(track_of "$seed")"
-      "$cs" simulate --track "$(track_of "$seed")" --seed "$seed" --frames "$frames" \
+      echo "== $split seed $seed: $("$track_fn" "$seed")"
+      "$cs" simulate --track "$("$track_fn" "$seed")" --seed "$seed" --frames "$frames" \
         --no-depth --out "$rec" --force -q
       "$cs" dataset export --recording "$rec" --format yolo --out "$work/exported/$split-mono-$seed" --force
       "$cs" dataset export --recording "$rec" --format yolo --camera stereo_left \
@@ -53,6 +59,7 @@ make_split() {  # split first_seed last_seed frames
 if [[ " $stages " == *" data "* ]]; then
   make_split train 100 139 40
   make_split val 9000 9003 30
+  make_split orange 140 147 40 large_orange_track_of
 fi
 
 if [[ " $stages " == *" train "* ]]; then
@@ -82,11 +89,28 @@ if [[ " $stages " == *" train "* ]]; then
       --config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4 \
       --batch 8 --seed 5 --threads 2 --out "$work/train3" "${resume[@]}"
   fi
+  # Stage 4: 4 epochs more from stage 3, stage 3's command, with the 8 extra acceleration
+  # and skidpad recordings added (docs/detector.md "A fourth stage").
+  for d in "$work"/prepared/orange-*; do
+    if [[ ! -d "$d" ]]; then
+      echo "train_detector: no $work/prepared/orange-* sets; run the data stage first" >&2
+      exit 1
+    fi
+    args+=(--data "$d")
+  done
+  resume=()
+  if [[ -f "$work/train4/checkpoint/state.json" ]]; then resume=(--resume); fi
+  if [[ ! -f "$work/train4/model.pt" ]]; then
+    "$cs" train detector "${args[@]}" --init "$work/train3/model.pt" \
+      --config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4 \
+      --batch 8 --seed 5 --threads 2 --out "$work/train4" "${resume[@]}"
+  fi
   mkdir -p "$root/models/detector"
-  cp "$work/train3/model.pt" "$root/models/detector/compact.pt"
+  cp "$work/train4/model.pt" "$root/models/detector/compact.pt"
   cp "$work/train/log.csv" "$root/models/detector/compact_train_log_stage1.csv"
   cp "$work/train2/log.csv" "$root/models/detector/compact_train_log_stage2.csv"
   cp "$work/train3/log.csv" "$root/models/detector/compact_train_log_stage3.csv"
+  cp "$work/train4/log.csv" "$root/models/detector/compact_train_log_stage4.csv"
 fi
 
 if [[ " $stages " == *" eval "* ]]; then
