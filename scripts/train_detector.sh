@@ -18,7 +18,8 @@ cs="${CONESIGHT:-$root/build/apps/conesight/conesight}"
 tracks_dir="$root/../shared/data/tracks"
 mkdir -p "$work"
 
-# Training seeds 100..139 and validation seeds 9000..9003 never overlap.
+# Training seeds 100..139 (and 140..147, stage 4), validation seeds 9000..9003 and test
+# seeds 9100..9107 never overlap.
 track_of() {
   case $(( $1 % 8 )) in
     4) echo acceleration ;;
