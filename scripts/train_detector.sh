@@ -63,33 +63,29 @@ if [[ " $stages " == *" data "* ]]; then
   make_split orange 140 147 40 large_orange_track_of
 fi
 
+train_run() {  # out_dir train-detector-args...: skip if its model is there, else (re)start it
+  local out=$1; shift
+  local resume=()
+  if [[ -f "$out/checkpoint/state.json" ]]; then resume=(--resume); fi
+  if [[ ! -f "$out/model.pt" ]]; then
+    "$cs" train detector "$@" --out "$out" "${resume[@]}"
+  fi
+}
+
 if [[ " $stages " == *" train "* ]]; then
   args=()
   for d in "$work"/prepared/train-*; do args+=(--data "$d"); done
   for d in "$work"/prepared/val-*; do args+=(--val "$d"); done
-  resume=()
-  if [[ -f "$work/train/checkpoint/state.json" ]]; then resume=(--resume); fi
-  if [[ ! -f "$work/train/model.pt" ]]; then
-    "$cs" train detector "${args[@]}" --network compact --epochs 12 --batch 8 \
-      --learning-rate 1e-3 --seed 1 --threads 2 --out "$work/train" "${resume[@]}"
-  fi
+  train_run "$work/train" "${args[@]}" --network compact --epochs 12 --batch 8 \
+    --learning-rate 1e-3 --seed 1 --threads 2
   # Stage 2: 12 more epochs from stage 1 (configs/train/detector_stage2.yaml).
-  resume=()
-  if [[ -f "$work/train2/checkpoint/state.json" ]]; then resume=(--resume); fi
-  if [[ ! -f "$work/train2/model.pt" ]]; then
-    "$cs" train detector "${args[@]}" --init "$work/train/model.pt" \
-      --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 \
-      --threads 2 --out "$work/train2" "${resume[@]}"
-  fi
+  train_run "$work/train2" "${args[@]}" --init "$work/train/model.pt" \
+    --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 --threads 2
   # Stage 3: 4 epochs more from stage 2 at 2e-4, with distractors on a quarter of the images
   # (configs/train/detector_stage3.yaml; docs/detector.md "A third stage").
-  resume=()
-  if [[ -f "$work/train3/checkpoint/state.json" ]]; then resume=(--resume); fi
-  if [[ ! -f "$work/train3/model.pt" ]]; then
-    "$cs" train detector "${args[@]}" --init "$work/train2/model.pt" \
-      --config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4 \
-      --batch 8 --seed 5 --threads 2 --out "$work/train3" "${resume[@]}"
-  fi
+  stage3=(--config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4
+    --batch 8 --seed 5 --threads 2)
+  train_run "$work/train3" "${args[@]}" --init "$work/train2/model.pt" "${stage3[@]}"
   # Stage 4: 4 epochs more from stage 3, stage 3's command, with the 8 extra acceleration
   # and skidpad recordings added (docs/detector.md "A fourth stage").
   for d in "$work"/prepared/orange-*; do
@@ -99,13 +95,7 @@ if [[ " $stages " == *" train "* ]]; then
     fi
     args+=(--data "$d")
   done
-  resume=()
-  if [[ -f "$work/train4/checkpoint/state.json" ]]; then resume=(--resume); fi
-  if [[ ! -f "$work/train4/model.pt" ]]; then
-    "$cs" train detector "${args[@]}" --init "$work/train3/model.pt" \
-      --config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4 \
-      --batch 8 --seed 5 --threads 2 --out "$work/train4" "${resume[@]}"
-  fi
+  train_run "$work/train4" "${args[@]}" --init "$work/train3/model.pt" "${stage3[@]}"
   mkdir -p "$root/models/detector"
   cp "$work/train4/model.pt" "$root/models/detector/compact.pt"
   cp "$work/train/log.csv" "$root/models/detector/compact_train_log_stage1.csv"
@@ -161,19 +151,14 @@ split() {  # name pattern...
 }
 finetune() {  # run_dir held_out_name
   local run=$1 held=$2
-  local resume=()
-  if [[ -f "$work/$run/checkpoint/state.json" ]]; then resume=(--resume); fi
   # Four of the data stage's synthetic sets ride along (two skidpad recordings, with small
   # and large orange cones, an autocross, the EUFS map): fine-tuned on real runs alone the
   # model forgot the small orange cones those runs lack (held-out skidpad AP 0.004).
   local synthetic=()
   for seed in 101 109 102 106; do synthetic+=(--data "$work/prepared/train-stereo-$seed"); done
-  if [[ ! -f "$work/$run/model.pt" ]]; then
-    "$cs" train detector --init "$root/models/detector/compact.pt" \
-      --data "$work/real/$held-train-prepared" "${synthetic[@]}" --val "$work/real/$held-prepared" \
-      --val-min-height 8 --epochs 24 --batch 8 --learning-rate 5e-4 --seed 2 --threads 2 \
-      --out "$work/$run" "${resume[@]}"
-  fi
+  train_run "$work/$run" --init "$root/models/detector/compact.pt" \
+    --data "$work/real/$held-train-prepared" "${synthetic[@]}" --val "$work/real/$held-prepared" \
+    --val-min-height 8 --epochs 24 --batch 8 --learning-rate 5e-4 --seed 2 --threads 2
 }
 
 if [[ " $stages " == *" finetune "* ]]; then
