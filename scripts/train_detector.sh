@@ -18,7 +18,7 @@ cs="${CONESIGHT:-$root/build/apps/conesight/conesight}"
 tracks_dir="$root/../shared/data/tracks"
 mkdir -p "$work"
 
-# Training seeds 100..139 (and 140..147, stage 4), validation seeds 9000..9003 and test
+# Training seeds 100..139 (and 140..147, stage 3), validation seeds 9000..9003 and test
 # seeds 9100..9107 never overlap.
 track_of() {
   case $(( $1 % 8 )) in
@@ -31,7 +31,7 @@ track_of() {
 }
 
 # The large orange cones stand mostly on the acceleration and skidpad tracks, 10 of the 40
-# training recordings: stage 4 sees 8 more of those two (seeds 140..147).
+# training recordings: stage 3 sees 8 more of those two (seeds 140..147).
 large_orange_track_of() {
   if (( $1 % 2 == 0 )); then echo acceleration; else echo skidpad; fi
 }
@@ -82,12 +82,8 @@ if [[ " $stages " == *" train "* ]]; then
   train_run "$work/train2" "${args[@]}" --init "$work/train/model.pt" \
     --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 --threads 2
   # Stage 3: 4 epochs more from stage 2 at 2e-4, with distractors on a quarter of the images
-  # (configs/train/detector_stage3.yaml; docs/detector.md "A third stage").
-  stage3=(--config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4
-    --batch 8 --seed 5 --threads 2)
-  train_run "$work/train3" "${args[@]}" --init "$work/train2/model.pt" "${stage3[@]}"
-  # Stage 4: 4 epochs more from stage 3, stage 3's command, with the 8 extra acceleration
-  # and skidpad recordings added (docs/detector.md "A fourth stage").
+  # (configs/train/detector_stage3.yaml; docs/detector.md "A third stage"), and the 8 extra
+  # acceleration and skidpad recordings added (docs/detector.md "The 8 sets in stage 3").
   for d in "$work"/prepared/orange-*; do
     if [[ ! -d "$d" ]]; then
       echo "train_detector: no $work/prepared/orange-* sets; run the data stage first" >&2
@@ -95,13 +91,14 @@ if [[ " $stages " == *" train "* ]]; then
     fi
     args+=(--data "$d")
   done
-  train_run "$work/train4" "${args[@]}" --init "$work/train3/model.pt" "${stage3[@]}"
+  train_run "$work/train3" "${args[@]}" --init "$work/train2/model.pt" \
+    --config "$root/configs/train/detector_stage3.yaml" --learning-rate 2e-4 --epochs 4 \
+    --batch 8 --seed 5 --threads 2
   mkdir -p "$root/models/detector"
-  cp "$work/train4/model.pt" "$root/models/detector/compact.pt"
+  cp "$work/train3/model.pt" "$root/models/detector/compact.pt"
   cp "$work/train/log.csv" "$root/models/detector/compact_train_log_stage1.csv"
   cp "$work/train2/log.csv" "$root/models/detector/compact_train_log_stage2.csv"
   cp "$work/train3/log.csv" "$root/models/detector/compact_train_log_stage3.csv"
-  cp "$work/train4/log.csv" "$root/models/detector/compact_train_log_stage4.csv"
 fi
 
 if [[ " $stages " == *" eval "* ]]; then
