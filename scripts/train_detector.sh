@@ -124,6 +124,8 @@ if [[ " $stages " == *" eval "* ]]; then
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
       --min-height 8 --input-scale 1.78 1 --json "$work/eval_bgracing.json" \
       --plots "$work/plots_bgracing"
+  else
+    echo "train_detector: no real set at $root/../shared/data/real/bgracing; its eval skipped" >&2
   fi
 fi
 
@@ -134,6 +136,11 @@ fi
 # scores its boxes against the labels as stored.
 real="$root/../shared/data/real/bgracing"
 split() {  # name pattern...
+  if [[ ! -f "$real/data.yaml" ]]; then
+    echo "train_detector: no real set at $real (its data.yaml is missing); the finetune and" \
+      "crossval stages need ../shared/data/real/bgracing beside the checkout" >&2
+    exit 1
+  fi
   local out="$work/real/$1"; shift
   rm -rf "$out"; mkdir -p "$out/images" "$out/labels"
   cp "$real/data.yaml" "$out/"
