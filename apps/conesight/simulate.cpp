@@ -36,6 +36,7 @@ struct SimulateFlags {
   std::optional<double> speed;
   std::optional<double> start_speed;
   std::optional<double> knocked_probability;
+  double traffic_cone_probability = 0.0;
   bool force = false;
   bool quiet = false;
   int png_compression = -1;
@@ -87,6 +88,7 @@ sim::SimulatorOptions simulator_options(const SimulateFlags& f) {
     o.world.lean_probability =
         std::min(o.world.lean_probability, 1.0 - o.world.knocked_probability);
   }
+  o.world.traffic_cone_probability = f.traffic_cone_probability;
   o.render_depth = !f.no_depth;
   if (std::string e = o.validate(); !e.empty()) throw UserError("simulate: " + e);
   return o;
@@ -177,6 +179,9 @@ void run_simulate(const SimulateFlags& flags) {
   meta.notes["max_speed_m_s"] = std::to_string(options.drive.max_speed);
   meta.notes["start_speed_m_s"] = std::to_string(options.drive.start_speed);
   meta.notes["knocked_probability"] = std::to_string(options.world.knocked_probability);
+  if (options.world.traffic_cone_probability > 0) {
+    meta.notes["traffic_cone_probability"] = std::to_string(options.world.traffic_cone_probability);
+  }
   meta.notes["track_kind"] = sim::track_kind_name(options.track.kind);
   io::RecordingWriter writer(flags.out, simulator.rig(), meta, wopts);
   writer.write_track(io::track_map_from_sim(simulator.track(), &simulator.scene()));
@@ -259,6 +264,12 @@ void add_simulate_command(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--knocked-probability", flags->knocked_probability,
                   "Fraction of cones lying on their side, 0..1 (default 0.01)")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--traffic-cone-probability", flags->traffic_cone_probability,
+                  "Fraction of the orange and large orange cones drawn as common traffic cones, "
+                  "one broad white band instead of the rules' two thin ones, 0..1 (default 0). "
+                  "For detector data: those cones' keypoint labels keep the rule bands' corners, "
+                  "so do not train or score keypoints on such a recording")
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--png-compression", flags->png_compression,
                   "zlib level of the PNGs, 0..9, or -1 for the fast default")

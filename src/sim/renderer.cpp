@@ -502,10 +502,11 @@ struct SceneData {
       c.body = cone_body_colour(ci.cone_class) * j;
       c.white_stripe = ci.cone_class != core::ConeClass::kYellow;
       c.stripe = c.white_stripe ? F3{0.85f, 0.85f, 0.84f} : F3{0.025f, 0.025f, 0.025f};
-      c.n_stripes = static_cast<int>(std::min<size_t>(g.stripes.size(), 4));
+      const std::vector<core::Stripe>& bands = ci.bands.empty() ? g.stripes : ci.bands;
+      c.n_stripes = static_cast<int>(std::min<size_t>(bands.size(), 4));
       for (int k = 0; k < c.n_stripes; ++k) {
-        c.stripe_lo[k] = fl(g.stripes[k].z_lo);
-        c.stripe_hi[k] = fl(g.stripes[k].z_hi);
+        c.stripe_lo[k] = fl(bands[k].z_lo);
+        c.stripe_hi[k] = fl(bands[k].z_hi);
       }
       c.dirt = clamp01(fl(ci.dirt));
       c.wear = clamp01(fl(ci.wear));

@@ -18,7 +18,13 @@ using core::Vec3;
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-enum Stream : std::uint64_t { kCones = 11, kClutter = 12, kEnvironment = 13, kSensor = 14 };
+enum Stream : std::uint64_t {
+  kCones = 11,
+  kClutter = 12,
+  kEnvironment = 13,
+  kSensor = 14,
+  kTrafficBands = 15
+};
 
 double deg(double d) { return d * kPi / 180.0; }
 
@@ -243,6 +249,15 @@ void dress_cones(const Track& track, const WorldOptions& opt, std::uint64_t seed
     c.dirt = dirt;
     c.wear = wear;
     c.appearance_seed = look;
+    const bool orange = pl.cone_class == core::ConeClass::kOrange || core::is_large(pl.cone_class);
+    if (orange && opt.traffic_cone_probability > 0) {
+      // From the cone's own look, so that the share never moves another cone's draws.
+      Rng bands(Rng::derive(look, kTrafficBands));
+      if (bands.uniform() < opt.traffic_cone_probability) {
+        const double lo = bands.uniform(0.30, 0.45), hi = bands.uniform(0.65, 0.82);
+        c.bands = {{lo * g.height, hi * g.height}};
+      }
+    }
     if (state < opt.knocked_probability) {
       // Knocked over by a car: pushed a little and lying on its side.
       p += knock_shift * Vec2(std::cos(dir), std::sin(dir));
@@ -432,6 +447,7 @@ std::string WorldOptions::validate() const {
     return "clutter_min_clearance_m: must be in [0, 50] m";
   }
   if (bad(max_lean_deg, 2.0, 30.0)) return "max_lean_deg: must be in [2, 30] degrees";
+  if (bad(traffic_cone_probability, 0.0, 1.0)) return "traffic_cone_probability: must be in [0, 1]";
   return "";
 }
 

@@ -400,6 +400,31 @@ double luminance_at(const RenderOutput& out, const core::Vec2& p) {
   return 0.114 * c[0] + 0.587 * c[1] + 0.299 * c[2];
 }
 
+TEST(Renderer, ConesOwnBandsReplaceTheRuleBands) {
+  // The same small orange cone, rule bands (white at 100-140 and 190-230 mm, orange between)
+  // and a traffic cone's broad band over 120-240 mm: at 165 mm the first is orange (red well
+  // above blue), the second white (blue near red).
+  const double z = 0.165;
+  Scene rule;
+  rule.cones.push_back(cone(20, core::ConeClass::kOrange, 4.0, 0.0));
+  Scene traffic = rule;
+  traffic.cones[0].bands = {{0.12, 0.24}};
+  RenderRequest req = request(0.5);
+  req.sensor.read_noise_e = 0;
+  const double r = core::cone_geometry(core::ConeClass::kOrange).radius_at(z);
+  const core::Vec2 p = pixel_of(req, core::Vec3(4.0 - 0.9 * r, 0.0, z));
+  const int x = static_cast<int>(std::lround(p.x())), y = static_cast<int>(std::lround(p.y()));
+  auto bgr = [&](const Scene& s) {
+    const RenderOutput out = Renderer(s).render(req);
+    EXPECT_EQ(id_at(out, x, y), 20);
+    return out.image.at<cv::Vec3b>(y, x);
+  };
+  const cv::Vec3b a = bgr(rule), b = bgr(traffic);
+  EXPECT_GT(a[2], a[0] + 60) << a;
+  EXPECT_LT(std::abs(b[2] - b[0]), 60) << b;
+  EXPECT_GT(b[0], a[0] + 60) << a << " " << b;
+}
+
 TEST(Renderer, ConeCastsAShadowAwayFromTheSun) {
   Scene s;
   s.cones.push_back(cone(1, core::ConeClass::kLargeOrange, 6.0, 0.0));

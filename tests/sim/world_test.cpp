@@ -72,6 +72,9 @@ TEST(WorldOptions, ValidateNamesTheKey) {
   o = {};
   o.clutter_min_clearance_m = -1;
   EXPECT_NE(o.validate().find("clutter_min_clearance_m"), std::string::npos);
+  o = {};
+  o.traffic_cone_probability = 1.2;
+  EXPECT_NE(o.validate().find("traffic_cone_probability"), std::string::npos);
   EXPECT_THROW(build_scene(track_of(TrackKind::kAutocross, 0), o, 0), std::invalid_argument);
 }
 
@@ -246,6 +249,48 @@ TEST(World, DeterministicInSeed) {
   EXPECT_EQ(a.environment.sun_direction, b.environment.sun_direction);
   EXPECT_NE(a.environment.sun_direction, c.environment.sun_direction);
   EXPECT_FALSE(a.cones[0].T_world_cone.isApprox(c.cones[0].T_world_cone, 1e-12));
+}
+
+TEST(World, TrafficConesGetOneBroadBandAndMoveNothingElse) {
+  const Track track = track_of(TrackKind::kSkidpad, 5);
+  const Scene rule = build_scene(track, {}, 5);
+  WorldOptions o;
+  o.traffic_cone_probability = 0.5;
+  const Scene half = build_scene(track, o, 5);
+  ASSERT_EQ(rule.cones.size(), half.cones.size());
+  int orange = 0, traffic = 0;
+  for (std::size_t i = 0; i < rule.cones.size(); ++i) {
+    const ConeInstance &a = rule.cones[i], &b = half.cones[i];
+    SCOPED_TRACE("cone " + std::to_string(a.id));
+    // The share draws from each cone's own look: poses and looks are those of the default.
+    EXPECT_TRUE(a.T_world_cone.isApprox(b.T_world_cone, 0));
+    EXPECT_EQ(a.appearance_seed, b.appearance_seed);
+    EXPECT_TRUE(a.bands.empty());
+    const bool is_orange =
+        a.cone_class == core::ConeClass::kOrange || a.cone_class == core::ConeClass::kLargeOrange;
+    if (!is_orange) {
+      EXPECT_TRUE(b.bands.empty());
+      continue;
+    }
+    ++orange;
+    if (b.bands.empty()) continue;
+    ++traffic;
+    ASSERT_EQ(b.bands.size(), 1u);
+    const double h = core::cone_geometry(b.cone_class).height;
+    EXPECT_GE(b.bands[0].z_lo, 0.30 * h - 1e-12);
+    EXPECT_LE(b.bands[0].z_lo, 0.45 * h + 1e-12);
+    EXPECT_GE(b.bands[0].z_hi, 0.65 * h - 1e-12);
+    EXPECT_LE(b.bands[0].z_hi, 0.82 * h + 1e-12);
+  }
+  // The skidpad's orange cones (20 on this one); half of them, within 4 binomial sigmas.
+  ASSERT_GE(orange, 16);
+  EXPECT_NEAR(traffic, 0.5 * orange, 4 * std::sqrt(0.25 * orange));
+  o.traffic_cone_probability = 1.0;
+  for (const ConeInstance& c : build_scene(track, o, 5).cones) {
+    if (c.cone_class == core::ConeClass::kOrange) {
+      EXPECT_EQ(c.bands.size(), 1u);
+    }
+  }
 }
 
 TEST(Sensor, RandomisedWithinRangesAndDeterministic) {

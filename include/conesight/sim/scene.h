@@ -23,6 +23,10 @@ struct ConeInstance {
   double dirt = 0.0;                  ///< 0 clean .. 1 very dirty (darkens and desaturates)
   double wear = 0.0;                  ///< 0 new .. 1 worn (scuffs, duller reflective stripes)
   std::uint32_t appearance_seed = 0;  ///< per-cone texture variation
+  /// This cone's bands (heights in m above its ground), drawn instead of its class's rule
+  /// bands (core::cone_geometry); empty: the rule bands. The keypoints stay the rule bands'
+  /// (core::cone_keypoints), so a cone with its own bands is no keypoint ground truth.
+  std::vector<core::Stripe> bands;
 };
 
 /// Shapes of non-cone objects.

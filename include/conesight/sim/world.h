@@ -23,6 +23,11 @@ struct WorldOptions {
   bool randomize_environment = true;     ///< time of day, weather, overcast, textures
   bool randomize_sensor = true;          ///< exposure, noise, white balance, JPEG
   double max_lean_deg = 6.0;             ///< leaning cones tilt uniformly in [2, max] degrees
+  /// Share of the orange and large orange cones drawn as common traffic cones: one broad
+  /// white band from 30-45 % to 65-82 % of the height instead of the rules' two thin ones
+  /// (teams and events race on both). 0 (default) draws no number, so worlds stay as they
+  /// were. For detector data only: such cones' keypoint labels do not follow their band.
+  double traffic_cone_probability = 0.0;
 
   std::string validate() const;
 };
