@@ -2,6 +2,7 @@
 
 #include "conesight/io/dataset.h"
 
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -71,6 +72,14 @@ void run_export(const ExportFlags& f) {
   } else {
     const io::KeypointExportOptions o = keypoint_options(f);
     io::RecordingReader rec(f.recording);
+    const auto& notes = rec.metadata().notes;
+    if (auto it = notes.find("traffic_cone_probability");
+        it != notes.end() && std::atof(it->second.c_str()) > 0) {
+      // Their pictures have one broad band, their labels the rule bands' corners.
+      throw UserError(f.recording + ": simulated with --traffic-cone-probability " + it->second +
+                      ": its traffic cones' keypoint labels do not match their bands; export "
+                      "keypoints from a recording simulated without it");
+    }
     s = io::export_keypoints(rec, f.out, o);
     std::cerr << "dataset export: " << s.images << " keypoint crops (" << s.skipped_objects
               << " cones left out by the filters) in " << f.out << "\n";
