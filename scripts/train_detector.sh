@@ -36,14 +36,16 @@ large_orange_track_of() {
   if (( $1 % 2 == 0 )); then echo acceleration; else echo skidpad; fi
 }
 
-make_split() {  # split first_seed last_seed frames [track_function]
+make_split() {  # split first_seed last_seed frames [track_function [simulate-args...]]
   local split=$1 first=$2 last=$3 frames=$4 track_fn=${5:-track_of}
+  shift $(( $# < 5 ? $# : 5 ))
+  local extra=("$@")
   for seed in $(seq "$first" "$last"); do
     local rec="$work/recordings/$split-$seed"
     if [[ ! -f "$work/prepared/$split-stereo-$seed/data.yaml" ]]; then
       echo "== $split seed $seed: $("$track_fn" "$seed")"
       "$cs" simulate --track "$("$track_fn" "$seed")" --seed "$seed" --frames "$frames" \
-        --no-depth --out "$rec" --force -q
+        --no-depth --out "$rec" --force -q ${extra[@]+"${extra[@]}"}
       "$cs" dataset export --recording "$rec" --format yolo --out "$work/exported/$split-mono-$seed" --force
       "$cs" dataset export --recording "$rec" --format yolo --camera stereo_left \
         --out "$work/exported/$split-stereo-$seed" --force
@@ -60,7 +62,10 @@ make_split() {  # split first_seed last_seed frames [track_function]
 if [[ " $stages " == *" data "* ]]; then
   make_split train 100 139 40
   make_split val 9000 9003 30
-  make_split orange 140 147 40 large_orange_track_of
+  # Half of their orange cones are common traffic cones (one broad white band): the real
+  # set's orange cones are, and the rules' two thin bands alone left the synthetic-only
+  # model blind to them.
+  make_split orange 140 147 40 large_orange_track_of --traffic-cone-probability 0.5
 fi
 
 train_run() {  # out_dir train-detector-args...: skip if its model is there, else (re)start it
