@@ -180,7 +180,9 @@ void run_simulate(const SimulateFlags& flags) {
   meta.notes["start_speed_m_s"] = std::to_string(options.drive.start_speed);
   meta.notes["knocked_probability"] = std::to_string(options.world.knocked_probability);
   if (options.world.traffic_cone_probability > 0) {
-    meta.notes["traffic_cone_probability"] = std::to_string(options.world.traffic_cone_probability);
+    std::ostringstream share;
+    share << options.world.traffic_cone_probability;
+    meta.notes["traffic_cone_probability"] = share.str();
   }
   meta.notes["track_kind"] = sim::track_kind_name(options.track.kind);
   io::RecordingWriter writer(flags.out, simulator.rig(), meta, wopts);
