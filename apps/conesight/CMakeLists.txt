@@ -44,6 +44,15 @@ if(CONESIGHT_ENABLE_TESTS)
     --recording ${smoke} --format yolo --out ${smoke}/never)
   set_tests_properties(cli.dataset.broken_recording PROPERTIES
     PASS_REGULAR_EXPRESSION "recording.json: missing")
+  # Traffic cones: a recording with them is detector data; its keypoints are refused.
+  add_test(NAME cli.simulate.traffic_cones COMMAND conesight simulate --track skidpad --seed 3
+    --frames 1 --no-depth --traffic-cone-probability 0.5 --out ${smoke}/rec_traffic --force -q)
+  add_test(NAME cli.dataset.keypoints_refuses_traffic_cones COMMAND conesight dataset export
+    --recording ${smoke}/rec_traffic --format keypoints --out ${smoke}/never)
+  set_tests_properties(cli.dataset.keypoints_refuses_traffic_cones PROPERTIES
+    DEPENDS cli.simulate.traffic_cones RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION
+    "rec_traffic: simulated with --traffic-cone-probability 0.5: its traffic cones' keypoint")
+  set_tests_properties(cli.simulate.traffic_cones PROPERTIES RESOURCE_LOCK cli_smoke)
   set_tests_properties(cli.simulate.deterministic cli.simulate.refuses_non_empty
     cli.dataset.yolo cli.dataset.keypoints cli.dataset.broken_recording PROPERTIES
     FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke)

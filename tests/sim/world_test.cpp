@@ -266,8 +266,7 @@ TEST(World, TrafficConesGetOneBroadBandAndMoveNothingElse) {
     EXPECT_TRUE(a.T_world_cone.isApprox(b.T_world_cone, 0));
     EXPECT_EQ(a.appearance_seed, b.appearance_seed);
     EXPECT_TRUE(a.bands.empty());
-    const bool is_orange =
-        a.cone_class == core::ConeClass::kOrange || a.cone_class == core::ConeClass::kLargeOrange;
+    const bool is_orange = a.cone_class == core::ConeClass::kOrange || core::is_large(a.cone_class);
     if (!is_orange) {
       EXPECT_TRUE(b.bands.empty());
       continue;
@@ -287,7 +286,7 @@ TEST(World, TrafficConesGetOneBroadBandAndMoveNothingElse) {
   EXPECT_NEAR(traffic, 0.5 * orange, 4 * std::sqrt(0.25 * orange));
   o.traffic_cone_probability = 1.0;
   for (const ConeInstance& c : build_scene(track, o, 5).cones) {
-    if (c.cone_class == core::ConeClass::kOrange) {
+    if (c.cone_class == core::ConeClass::kOrange || core::is_large(c.cone_class)) {
       EXPECT_EQ(c.bands.size(), 1u);
     }
   }
