@@ -63,8 +63,11 @@ YoloDataset open_yolo_dataset(const fs::path& dir) {
   }
   const fs::path images = dir / "images";
   if (!fs::is_directory(images)) throw std::runtime_error(images.string() + ": no images folder");
+  // Lexically, not fs::relative: that resolves symlinks, and a set whose images/ holds links
+  // to files elsewhere would get paths that lead out of it and no label files.
   for (const auto& e : fs::recursive_directory_iterator(images))
-    if (e.is_regular_file() && is_image(e.path())) ds.images.push_back(fs::relative(e.path(), dir));
+    if (e.is_regular_file() && is_image(e.path()))
+      ds.images.push_back(e.path().lexically_relative(dir));
   std::sort(ds.images.begin(), ds.images.end());
   return ds;
 }
@@ -81,7 +84,7 @@ core::Result<YoloSample> load_yolo_sample(const YoloDataset& ds, std::size_t ind
   s.height = img.rows;
   if (load_image) s.image = img;
   // labels/<same relative path below images/ with .txt>
-  fs::path label_rel = fs::relative(rel, "images");
+  fs::path label_rel = rel.lexically_relative("images");
   label_rel.replace_extension(".txt");
   const fs::path label_path = ds.root / "labels" / label_rel;
   std::ifstream in(label_path);

@@ -65,6 +65,25 @@ TEST(YoloDataset, BoxesAreInPixelEdges) {
   fs::remove_all(dir);
 }
 
+TEST(YoloDataset, ImagesLinkedFromElsewhereFindTheirLabels) {
+  // A subset made of symbolic links to another set's files, as users make one to score a
+  // single run; the paths must stay inside the set, not follow the links out of it.
+  const fs::path src = scratch("link_source");
+  cv::imwrite((src / "images/run_7.png").string(), cv::Mat(40, 60, CV_8UC3, cv::Scalar(9)));
+  write(src / "labels/run_7.txt", "0 0.5 0.5 0.5 0.5\n");
+  const fs::path dir = scratch("link_subset");
+  write(dir / "data.yaml", "names: [blue_cone]\n");
+  fs::create_symlink(fs::absolute(src / "images/run_7.png"), dir / "images/run_7.png");
+  fs::create_symlink(fs::absolute(src / "labels/run_7.txt"), dir / "labels/run_7.txt");
+  const YoloDataset ds = open_yolo_dataset(dir);
+  ASSERT_EQ(ds.images.size(), 1u);
+  EXPECT_EQ(ds.images[0], fs::path("images/run_7.png"));
+  const auto s = load_yolo_sample(ds, 0);
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  ASSERT_EQ(s->boxes.size(), 1u);
+  EXPECT_EQ(s->boxes[0].cone_class, core::ConeClass::kBlue);
+}
+
 TEST(YoloDataset, BrokenDatasetsGiveErrorsNamingTheFile) {
   const fs::path dir = scratch("broken");
   EXPECT_THROW(open_yolo_dataset(dir), std::runtime_error);  // no data.yaml
