@@ -62,9 +62,9 @@ make_split() {  # split first_seed last_seed frames [track_function [simulate-ar
 if [[ " $stages " == *" data "* ]]; then
   make_split train 100 139 40
   make_split val 9000 9003 30
-  # Half of their orange cones are common traffic cones (one broad white band): the real
-  # set's orange cones are, and the rules' two thin bands alone left the synthetic-only
-  # model blind to them.
+  # Half of their orange cones are common traffic cones (the small ones one broad white
+  # band, the large ones two): the real set's orange cones are, and the rules' two thin
+  # bands alone left the synthetic-only model blind to them.
   make_split orange 140 147 40 large_orange_track_of --traffic-cone-probability 0.5
 fi
 

@@ -269,7 +269,8 @@ void add_simulate_command(CLI::App& app) {
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--traffic-cone-probability", flags->traffic_cone_probability,
                   "Fraction of the orange and large orange cones drawn as common traffic cones, "
-                  "one broad white band instead of the rules' two thin ones, 0..1 (default 0). "
+                  "broad white bands (one on a small cone, two on a large one) instead of the "
+                  "rules' two thin ones, 0..1 (default 0). "
                   "For detector data: those cones' keypoint labels keep the rule bands' corners, "
                   "so do not train or score keypoints on such a recording")
       ->check(CLI::Range(0.0, 1.0));

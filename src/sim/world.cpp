@@ -254,8 +254,15 @@ void dress_cones(const Track& track, const WorldOptions& opt, std::uint64_t seed
       // From the cone's own look, so that the share never moves another cone's draws.
       Rng bands(Rng::derive(look, kTrafficBands));
       if (bands.uniform() < opt.traffic_cone_probability) {
-        const double lo = bands.uniform(0.30, 0.45), hi = bands.uniform(0.65, 0.82);
-        c.bands = {{lo * g.height, hi * g.height}};
+        if (core::is_large(pl.cone_class)) {
+          // Tall traffic cones, as bgracing's large ones: two broad bands, half the body white.
+          const double lo0 = bands.uniform(0.18, 0.32), hi0 = bands.uniform(0.40, 0.48);
+          const double lo1 = bands.uniform(0.55, 0.65), hi1 = bands.uniform(0.74, 0.86);
+          c.bands = {{lo0 * g.height, hi0 * g.height}, {lo1 * g.height, hi1 * g.height}};
+        } else {
+          const double lo = bands.uniform(0.30, 0.45), hi = bands.uniform(0.65, 0.82);
+          c.bands = {{lo * g.height, hi * g.height}};
+        }
       }
     }
     if (state < opt.knocked_probability) {

@@ -251,7 +251,7 @@ TEST(World, DeterministicInSeed) {
   EXPECT_FALSE(a.cones[0].T_world_cone.isApprox(c.cones[0].T_world_cone, 1e-12));
 }
 
-TEST(World, TrafficConesGetOneBroadBandAndMoveNothingElse) {
+TEST(World, TrafficConesGetBroadBandsAndMoveNothingElse) {
   const Track track = track_of(TrackKind::kSkidpad, 5);
   const Scene rule = build_scene(track, {}, 5);
   WorldOptions o;
@@ -274,8 +274,18 @@ TEST(World, TrafficConesGetOneBroadBandAndMoveNothingElse) {
     ++orange;
     if (b.bands.empty()) continue;
     ++traffic;
-    ASSERT_EQ(b.bands.size(), 1u);
     const double h = core::cone_geometry(b.cone_class).height;
+    if (core::is_large(b.cone_class)) {
+      // Two broad bands, the lower below the upper, as the real set's tall traffic cones.
+      ASSERT_EQ(b.bands.size(), 2u);
+      EXPECT_GE(b.bands[0].z_lo, 0.18 * h - 1e-12);
+      EXPECT_LE(b.bands[0].z_hi, 0.48 * h + 1e-12);
+      EXPECT_GE(b.bands[1].z_lo, 0.55 * h - 1e-12);
+      EXPECT_LE(b.bands[1].z_hi, 0.86 * h + 1e-12);
+      for (const core::Stripe& band : b.bands) EXPECT_GE(band.z_hi - band.z_lo, 0.08 * h);
+      continue;
+    }
+    ASSERT_EQ(b.bands.size(), 1u);
     EXPECT_GE(b.bands[0].z_lo, 0.30 * h - 1e-12);
     EXPECT_LE(b.bands[0].z_lo, 0.45 * h + 1e-12);
     EXPECT_GE(b.bands[0].z_hi, 0.65 * h - 1e-12);
@@ -286,8 +296,10 @@ TEST(World, TrafficConesGetOneBroadBandAndMoveNothingElse) {
   EXPECT_NEAR(traffic, 0.5 * orange, 4 * std::sqrt(0.25 * orange));
   o.traffic_cone_probability = 1.0;
   for (const ConeInstance& c : build_scene(track, o, 5).cones) {
-    if (c.cone_class == core::ConeClass::kOrange || core::is_large(c.cone_class)) {
+    if (c.cone_class == core::ConeClass::kOrange) {
       EXPECT_EQ(c.bands.size(), 1u);
+    } else if (core::is_large(c.cone_class)) {
+      EXPECT_EQ(c.bands.size(), 2u);
     }
   }
 }

@@ -23,10 +23,12 @@ struct WorldOptions {
   bool randomize_environment = true;     ///< time of day, weather, overcast, textures
   bool randomize_sensor = true;          ///< exposure, noise, white balance, JPEG
   double max_lean_deg = 6.0;             ///< leaning cones tilt uniformly in [2, max] degrees
-  /// Share of the orange and large orange cones drawn as common traffic cones: one broad
-  /// white band from 30-45 % to 65-82 % of the height instead of the rules' two thin ones
-  /// (teams and events race on both). 0 (default) draws no number, so worlds stay as they
-  /// were. For detector data only: such cones' keypoint labels do not follow their band.
+  /// Share of the orange and large orange cones drawn as common traffic cones instead of
+  /// the rules' cones with two thin bands (teams and events race on both): a small one gets
+  /// one broad white band from 30-45 % to 65-82 % of the height, a large one two, from
+  /// 18-32 % to 40-48 % and from 55-65 % to 74-86 %. 0 (default) draws no number, so worlds
+  /// stay as they were. For detector data only: such cones' keypoint labels do not follow
+  /// their bands.
   double traffic_cone_probability = 0.0;
 
   std::string validate() const;
