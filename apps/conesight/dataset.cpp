@@ -75,7 +75,7 @@ void run_export(const ExportFlags& f) {
     const auto& notes = rec.metadata().notes;
     if (auto it = notes.find("traffic_cone_probability");
         it != notes.end() && std::atof(it->second.c_str()) > 0) {
-      // Their pictures have one broad band, their labels the rule bands' corners.
+      // Their pictures have broad bands, their labels the rule bands' corners.
       throw UserError(f.recording + ": simulated with --traffic-cone-probability " + it->second +
                       ": its traffic cones' keypoint labels do not match their bands; export "
                       "keypoints from a recording simulated without it");
