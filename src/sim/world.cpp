@@ -253,15 +253,17 @@ void dress_cones(const Track& track, const WorldOptions& opt, std::uint64_t seed
     if (orange && opt.traffic_cone_probability > 0) {
       // From the cone's own look, so that the share never moves another cone's draws.
       Rng bands(Rng::derive(look, kTrafficBands));
+      // A band from U(lo_min, lo_max) to U(hi_min, hi_max) of the height.
+      auto band = [&](double lo_min, double lo_max, double hi_min, double hi_max) {
+        const double lo = bands.uniform(lo_min, lo_max), hi = bands.uniform(hi_min, hi_max);
+        return core::Stripe{lo * g.height, hi * g.height};
+      };
       if (bands.uniform() < opt.traffic_cone_probability) {
+        // Large ones are tall traffic cones, as bgracing's: two bands, half the body white.
         if (core::is_large(pl.cone_class)) {
-          // Tall traffic cones, as bgracing's large ones: two broad bands, half the body white.
-          const double lo0 = bands.uniform(0.18, 0.32), hi0 = bands.uniform(0.40, 0.48);
-          const double lo1 = bands.uniform(0.55, 0.65), hi1 = bands.uniform(0.74, 0.86);
-          c.bands = {{lo0 * g.height, hi0 * g.height}, {lo1 * g.height, hi1 * g.height}};
+          c.bands = {band(0.18, 0.32, 0.40, 0.48), band(0.55, 0.65, 0.74, 0.86)};
         } else {
-          const double lo = bands.uniform(0.30, 0.45), hi = bands.uniform(0.65, 0.82);
-          c.bands = {{lo * g.height, hi * g.height}};
+          c.bands = {band(0.30, 0.45, 0.65, 0.82)};
         }
       }
     }
