@@ -36,7 +36,7 @@ cv::Mat test_image(int w, int h) {
 }
 
 void BM_Detector(benchmark::State& state, const std::string& preset, const std::string& backend,
-                 int threads = 2) {
+                 int threads = 2, double near_pass = 0) {
   torch::set_num_threads(threads);
   fs::path model = model_for(preset);
   if (backend == "opencv-dnn") {
@@ -48,7 +48,9 @@ void BM_Detector(benchmark::State& state, const std::string& preset, const std::
     conesight::detect::export_onnx(model, stem);
     model = stem.string() + ".onnx";
   }
-  Detector det = Detector::load(model);
+  conesight::detect::DetectorOptions options;
+  options.near_pass_scale = near_pass;
+  Detector det = Detector::load(model, options);
   const int batch = static_cast<int>(state.range(0));
   std::vector<cv::Mat> images(batch, test_image(800, 320));
   for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(det.detect(images));  // warm-up
@@ -56,6 +58,7 @@ void BM_Detector(benchmark::State& state, const std::string& preset, const std::
   state.counters["GFLOP_per_image"] = det.network().gflops(800, 320);
   state.counters["images"] = batch;
   state.counters["threads"] = threads;
+  state.counters["near_pass_scale"] = near_pass;
 }
 
 BENCHMARK_CAPTURE(BM_Detector, compact_libtorch, std::string("compact"), std::string("libtorch"))
@@ -70,6 +73,12 @@ BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn, std::string("compact"),
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, compact_opencv_dnn_onnx, std::string("compact"),
                   std::string("opencv-dnn-onnx"))
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+// With the near pass at half size (DetectorOptions::near_pass_scale): its extra cost.
+BENCHMARK_CAPTURE(BM_Detector, compact_libtorch_near_pass, std::string("compact"),
+                  std::string("libtorch"), 2, 0.5)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

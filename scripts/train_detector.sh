@@ -129,6 +129,11 @@ if [[ " $stages " == *" eval "* ]]; then
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
       --min-height 8 --input-scale 1.78 1 --json "$work/eval_bgracing.json" \
       --plots "$work/plots_bgracing"
+    # The same with the half-size near pass for the real frames' near cones, taller than
+    # any in training (DetectorOptions::near_pass_scale, off by default: docs/detector.md).
+    "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
+      --min-height 8 --input-scale 1.78 1 --near-pass 0.5 \
+      --json "$work/eval_bgracing_near_pass.json"
   else
     echo "train_detector: no real set at $root/../shared/data/real/bgracing; its eval skipped" >&2
   fi
@@ -180,6 +185,9 @@ if [[ " $stages " == *" finetune "* ]]; then
   for m in synthetic_only:"$root/models/detector/compact.pt" finetuned:"$work/finetune/model.pt"; do
     "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
       --input-scale 1.78 1 --json "$work/eval_holdout_autox6_${m%%:*}.json"
+    "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
+      --input-scale 1.78 1 --near-pass 0.5 \
+      --json "$work/eval_holdout_autox6_${m%%:*}_near_pass.json"
   done
 fi
 
@@ -193,5 +201,8 @@ if [[ " $stages " == *" crossval "* ]]; then
   for m in synthetic_only:"$root/models/detector/compact.pt" finetuned:"$work/finetune_skidpad/model.pt"; do
     "$cs" eval detector --model "${m#*:}" --data "$work/real/skidpad" --min-height 8 \
       --input-scale 1.78 1 --json "$work/eval_holdout_skidpad_${m%%:*}.json"
+    "$cs" eval detector --model "${m#*:}" --data "$work/real/skidpad" --min-height 8 \
+      --input-scale 1.78 1 --near-pass 0.5 \
+      --json "$work/eval_holdout_skidpad_${m%%:*}_near_pass.json"
   done
 fi

@@ -17,7 +17,7 @@ struct EvalDetectorFlags {
   int draw_count = 20;
   std::vector<std::string> data;
   double min_height = 0, match_iou = 0.5, ignore_overlapped = 0;
-  std::optional<double> threshold, nms, box_fusion;
+  std::optional<double> threshold, nms, box_fusion, near_pass, near_pass_min_height;
   std::vector<double> input_scale;
 };
 
@@ -37,6 +37,9 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   dopt.score_threshold = 0.01;
   if (f.nms) dopt.nms_iou_threshold = *f.nms;
   if (f.box_fusion) dopt.box_fusion_iou = *f.box_fusion;
+  if (f.near_pass) dopt.near_pass_scale = *f.near_pass;
+  if (f.near_pass_min_height) dopt.near_pass_min_height_px = *f.near_pass_min_height;
+  if (std::string why = dopt.validate(); !why.empty()) throw UserError("eval detector: " + why);
   detect::Detector det = detect::Detector::load(f.model, dopt);
   std::vector<io::YoloDataset> sets;
   for (const auto& d : f.data) sets.push_back(io::open_yolo_dataset(d));
@@ -111,6 +114,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["nms_iou_threshold"] = dopt.nms_iou_threshold;
   j["box_fusion_iou"] = dopt.box_fusion_iou;
   j["input_scale"] = {input.scale_x, input.scale_y};
+  j["near_pass_scale"] = dopt.near_pass_scale;
+  j["near_pass_min_height_px"] = dopt.near_pass_min_height_px;
   j["images"] = r.images;
   j["skipped_images"] = r.skipped;
   j["data"] = f.data;
@@ -171,6 +176,13 @@ void add_eval_detector_command(CLI::App& ev) {
   c->add_option("--box-fusion", f->box_fusion,
                 "Weighted NMS: each kept box is the score-weighted mean of the boxes it "
                 "suppresses at this IoU or more (default 0.4; 0 = plain NMS)");
+  c->add_option("--near-pass", f->near_pass,
+                "Also run each image shrunk by this factor (0..1, e.g. 0.5; default 0 = off) "
+                "and keep that pass's boxes of at least --near-pass-min-height px: near cones "
+                "larger than any in training");
+  c->add_option("--near-pass-min-height", f->near_pass_min_height,
+                "Lowest box the near pass keeps, px in the image as the detector sees it "
+                "(default 48)");
   c->add_option("--json", f->json, "Write the metrics here")->required();
   c->add_option("--draw", f->draw,
                 "Write the first images with truth (white) and detections (class colour) here");

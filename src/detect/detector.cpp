@@ -20,6 +20,10 @@ std::string DetectorOptions::validate() const {
   if (!(box_fusion_iou >= 0 && box_fusion_iou <= 1)) {
     return "box_fusion_iou: must be in 0..1 (0 = off)";
   }
+  if (!(near_pass_scale == 0 || (near_pass_scale > 0 && near_pass_scale < 1))) {
+    return "near_pass_scale: must be 0 (off) or in (0, 1)";
+  }
+  if (!(near_pass_min_height_px >= 0)) return "near_pass_min_height_px: must be >= 0";
   return {};
 }
 
@@ -87,6 +91,7 @@ std::vector<core::Result<std::vector<Detection>>> Detector::detect(
     std::vector<cv::Mat> batch;
     for (std::size_t i : idx) batch.push_back(bgr[i]);
     std::vector<std::vector<Detection>> raw = backend_->run(batch, options_.score_threshold);
+    if (options_.near_pass_scale > 0) add_near_pass(batch, raw);
     for (std::size_t k = 0; k < idx.size(); ++k) {
       out[idx[k]] = non_max_suppression(std::move(raw[k]), options_.nms_iou_threshold,
                                         options_.class_agnostic_nms, options_.max_detections,
@@ -94,6 +99,31 @@ std::vector<core::Result<std::vector<Detection>>> Detector::detect(
     }
   }
   return out;
+}
+
+void Detector::add_near_pass(const std::vector<cv::Mat>& batch,
+                             std::vector<std::vector<Detection>>& raw) {
+  const double s = options_.near_pass_scale;
+  const cv::Size small(std::max(1, static_cast<int>(std::lround(batch[0].cols * s))),
+                       std::max(1, static_cast<int>(std::lround(batch[0].rows * s))));
+  // The exact factors of the rounded size, so that boxes map back onto the image given.
+  const double fx = static_cast<double>(batch[0].cols) / small.width;
+  const double fy = static_cast<double>(batch[0].rows) / small.height;
+  std::vector<cv::Mat> shrunk(batch.size());
+  for (std::size_t i = 0; i < batch.size(); ++i) {
+    cv::resize(batch[i], shrunk[i], small, 0, 0, cv::INTER_AREA);
+  }
+  std::vector<std::vector<Detection>> near = backend_->run(shrunk, options_.score_threshold);
+  for (std::size_t i = 0; i < near.size(); ++i) {
+    for (Detection d : near[i]) {
+      // Pixel centres: edge e of the small image is at (e + 0.5) * f - 0.5 in the big one.
+      d.box.x_min = (d.box.x_min + 0.5) * fx - 0.5;
+      d.box.x_max = (d.box.x_max + 0.5) * fx - 0.5;
+      d.box.y_min = (d.box.y_min + 0.5) * fy - 0.5;
+      d.box.y_max = (d.box.y_max + 0.5) * fy - 0.5;
+      if (d.box.height() >= options_.near_pass_min_height_px) raw[i].push_back(d);
+    }
+  }
 }
 
 core::Result<std::vector<Detection>> Detector::detect(const cv::Mat& image) {

@@ -40,6 +40,8 @@ void for_each_field(Options& o, Visitor&& f) {
   f("detect.class_agnostic_nms", o.detect.detector.class_agnostic_nms);
   f("detect.box_fusion_iou", o.detect.detector.box_fusion_iou);
   f("detect.max_detections", o.detect.detector.max_detections);
+  f("detect.near_pass_scale", o.detect.detector.near_pass_scale);
+  f("detect.near_pass_min_height_px", o.detect.detector.near_pass_min_height_px);
   f("mono.enabled", o.mono.enabled);
   f("mono.keypoint_model", o.mono.keypoint_model);
   f("mono.keypoint_margin", o.mono.keypoints.margin);

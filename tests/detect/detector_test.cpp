@@ -5,8 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgproc.hpp>
 
 #include "conesight/detect/network.h"
 #include "conesight/train/detector_training.h"
@@ -163,6 +166,76 @@ TEST(Detector, RunsBatchesAndReportsBadImagesPerImage) {
     EXPECT_LE((*out[0])[i].box.x_max, 69.5);
     EXPECT_LE((*out[0])[i].box.y_max, 99.5);
   }
+}
+
+// The near pass runs the image shrunk: on an image that is another one doubled (each pixel 2x2),
+// the half-size pass sees exactly that other image, so its boxes must be that image's boxes
+// mapped onto the doubled one, and only those at least near_pass_min_height_px tall.
+TEST(Detector, NearPassAddsTheShrunkImagesBoxesMappedBack) {
+  const fs::path model = scratch("tiny_near.pt");
+  train::write_untrained_model(tiny_network(), 5, model);
+  DetectorOptions o;
+  o.score_threshold = 0.0;  // untrained: keep every box, so that each one can be compared
+  o.nms_iou_threshold = 1.0;
+  o.box_fusion_iou = 0;
+  o.max_detections = 100000;
+  cv::Mat small(64, 96, CV_8UC3);
+  cv::randu(small, 0, 255);
+  cv::Mat doubled;
+  cv::resize(small, doubled, cv::Size(), 2, 2, cv::INTER_NEAREST);
+  Detector det = Detector::load(model, o);
+  const auto plain = det.detect(doubled);
+  const auto of_small = det.detect(small);
+  ASSERT_TRUE(plain.ok());
+  ASSERT_TRUE(of_small.ok());
+  std::vector<Detection> mapped;
+  for (Detection d : *of_small) {
+    for (double* e : {&d.box.x_min, &d.box.x_max, &d.box.y_min, &d.box.y_max}) *e = *e * 2 + 0.5;
+    mapped.push_back(d);
+  }
+  std::vector<double> heights;
+  for (const auto& d : mapped) heights.push_back(d.box.height());
+  std::nth_element(heights.begin(), heights.begin() + heights.size() / 2, heights.end());
+  const double min_height = heights[heights.size() / 2];
+
+  o.near_pass_scale = 0.5;
+  o.near_pass_min_height_px = min_height;
+  det.set_options(o);
+  const auto both = det.detect(doubled);
+  ASSERT_TRUE(both.ok());
+  auto found = [&](const Detection& want) {
+    for (const auto& d : *both) {
+      if (d.cone_class == want.cone_class && std::abs(d.score - want.score) < 1e-5 &&
+          std::abs(d.box.x_min - want.box.x_min) < 1e-3 &&
+          std::abs(d.box.x_max - want.box.x_max) < 1e-3 &&
+          std::abs(d.box.y_min - want.box.y_min) < 1e-3 &&
+          std::abs(d.box.y_max - want.box.y_max) < 1e-3) {
+        return true;
+      }
+    }
+    return false;
+  };
+  std::size_t tall = 0;
+  for (const auto& d : mapped) {
+    if (d.box.height() >= min_height) {
+      ++tall;
+      EXPECT_TRUE(found(d)) << "near-pass box of height " << d.box.height() << " missing";
+    }
+  }
+  ASSERT_GT(tall, 0u);
+  ASSERT_LT(tall, mapped.size());
+  EXPECT_EQ(both->size(), plain->size() + tall);
+  for (const auto& d : *plain) EXPECT_TRUE(found(d));
+
+  DetectorOptions bad;
+  bad.near_pass_scale = 1.0;
+  EXPECT_NE(bad.validate().find("near_pass_scale"), std::string::npos);
+  bad.near_pass_scale = -0.5;
+  EXPECT_NE(bad.validate().find("near_pass_scale"), std::string::npos);
+  bad = {};
+  bad.near_pass_min_height_px = -1;
+  EXPECT_NE(bad.validate().find("near_pass_min_height_px"), std::string::npos);
+  EXPECT_THROW(det.set_options(bad), std::invalid_argument);
 }
 
 }  // namespace

@@ -36,6 +36,17 @@ struct DetectorOptions {
   /// the synthetic validation recordings (docs/detector.md, "Weighted NMS").
   double box_fusion_iou = 0.4;
   int max_detections = 100;  ///< per image, after NMS
+  /// A second pass for near cones: the image is also run shrunk by this factor (0 < s < 1;
+  /// 0 = off) and that pass's boxes at least `near_pass_min_height_px` tall (in the image
+  /// given) join the full-size pass's before the NMS. A network sees cones only as large as
+  /// its training had (the simulator's nearest: ~136 px in the binned mono image) and boxes
+  /// the larger ones poorly or not at all; shrunk, they fall inside that range (SNIP, Singh &
+  /// Davis 2018, scores each scale only on the sizes it was trained for). Costs a pass of
+  /// s^2 the pixels.
+  double near_pass_scale = 0;
+  /// Boxes of the near pass lower than this (px, in the image given) are dropped: small cones
+  /// shrunk lose detail, and the full-size pass boxes them better.
+  double near_pass_min_height_px = 48;
   /// Empty when valid, otherwise what is wrong.
   std::string validate() const;
 };
@@ -75,6 +86,8 @@ class Detector {
 
  private:
   explicit Detector(std::unique_ptr<Backend> backend, const DetectorOptions& options);
+  /// Runs the near pass on one batch and appends its boxes, in the batch's pixels, to raw.
+  void add_near_pass(const std::vector<cv::Mat>& batch, std::vector<std::vector<Detection>>& raw);
   std::unique_ptr<Backend> backend_;
   DetectorOptions options_;
 };
