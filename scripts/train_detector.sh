@@ -117,6 +117,10 @@ if [[ " $stages " == *" eval "* ]]; then
   model="${MODEL:-$root/models/detector/compact.pt}"
   "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 \
     --json "$work/eval_synthetic.json" --plots "$work/plots_synthetic"
+  # With the near pass (off by default), which the real frames' near cones want: what it
+  # costs on the car's own frames, whose cones are no larger than training's.
+  "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 --near-pass 0.5 \
+    --json "$work/eval_synthetic_near_pass.json"
   # And each test recording alone (mono + stereo-left), so that a hard track kind shows.
   for seed in $(seq 9100 9107); do
     "$cs" eval detector --model "$model" --data "$work/prepared/test-mono-$seed" \
