@@ -21,7 +21,8 @@ detect:
   box_fusion_iou: 0.4
   max_detections: 100
   # A second, half-size pass for cones larger than training's (0 = off): +0.01-0.02 mAP on
-  # the real sets, none on the car's own frames, ~45 % more detector time (docs/detector.md).
+  # the real sets, none on the car's own frames, a third to a half more detector time
+  # (docs/detector.md, "A near pass").
   near_pass_scale: 0
   near_pass_min_height_px: 48
 mono:
