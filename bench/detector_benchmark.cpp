@@ -50,6 +50,7 @@ void BM_Detector(benchmark::State& state, const std::string& preset, const std::
   }
   conesight::detect::DetectorOptions options;
   options.near_pass_scale = near_pass;
+  options.near_pass_min_image_height_px = 0;  // 800x320 frames: the gate would skip it
   Detector det = Detector::load(model, options);
   const int batch = static_cast<int>(state.range(0));
   std::vector<cv::Mat> images(batch, test_image(800, 320));

@@ -117,10 +117,10 @@ if [[ " $stages " == *" eval "* ]]; then
   model="${MODEL:-$root/models/detector/compact.pt}"
   "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 \
     --json "$work/eval_synthetic.json" --plots "$work/plots_synthetic"
-  # With the near pass (off by default), which the real frames' near cones want: what it
-  # costs on the car's own frames, whose cones are no larger than training's.
-  "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 --near-pass 0.5 \
-    --json "$work/eval_synthetic_near_pass.json"
+  # With the near pass forced on these 320-row frames, which by default do not get it
+  # (DetectorOptions::near_pass_min_image_height_px): what it would do for the car.
+  "$cs" eval detector --model "$model" "${targs[@]}" --min-height 10 \
+    --near-pass-min-image-height 0 --json "$work/eval_synthetic_near_pass.json"
   # And each test recording alone (mono + stereo-left), so that a hard track kind shows.
   for seed in $(seq 9100 9107); do
     "$cs" eval detector --model "$model" --data "$work/prepared/test-mono-$seed" \
@@ -129,15 +129,15 @@ if [[ " $stages " == *" eval "* ]]; then
   done
   if [[ -d "$root/../shared/data/real/bgracing" ]]; then
     # bgracing stores 16:9 frames squeezed to 640x640: the detector sees them stretched
-    # back (--input-scale), its boxes are scored against the labels as stored.
+    # back (--input-scale), its boxes are scored against the labels as stored. At 640 rows
+    # they get the detector's near pass for cones larger than training's (docs/detector.md).
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
       --min-height 8 --input-scale 1.78 1 --json "$work/eval_bgracing.json" \
       --plots "$work/plots_bgracing"
-    # The same with the half-size near pass for the real frames' near cones, taller than
-    # any in training (DetectorOptions::near_pass_scale, off by default: docs/detector.md).
+    # And without it, to show what it gains.
     "$cs" eval detector --model "$model" --data "$root/../shared/data/real/bgracing" \
-      --min-height 8 --input-scale 1.78 1 --near-pass 0.5 \
-      --json "$work/eval_bgracing_near_pass.json"
+      --min-height 8 --input-scale 1.78 1 --near-pass 0 \
+      --json "$work/eval_bgracing_without_near_pass.json"
   else
     echo "train_detector: no real set at $root/../shared/data/real/bgracing; its eval skipped" >&2
   fi
@@ -190,8 +190,8 @@ if [[ " $stages " == *" finetune "* ]]; then
     "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
       --input-scale 1.78 1 --json "$work/eval_holdout_autox6_${m%%:*}.json"
     "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
-      --input-scale 1.78 1 --near-pass 0.5 \
-      --json "$work/eval_holdout_autox6_${m%%:*}_near_pass.json"
+      --input-scale 1.78 1 --near-pass 0 \
+      --json "$work/eval_holdout_autox6_${m%%:*}_without_near_pass.json"
   done
 fi
 
@@ -206,7 +206,7 @@ if [[ " $stages " == *" crossval "* ]]; then
     "$cs" eval detector --model "${m#*:}" --data "$work/real/skidpad" --min-height 8 \
       --input-scale 1.78 1 --json "$work/eval_holdout_skidpad_${m%%:*}.json"
     "$cs" eval detector --model "${m#*:}" --data "$work/real/skidpad" --min-height 8 \
-      --input-scale 1.78 1 --near-pass 0.5 \
-      --json "$work/eval_holdout_skidpad_${m%%:*}_near_pass.json"
+      --input-scale 1.78 1 --near-pass 0 \
+      --json "$work/eval_holdout_skidpad_${m%%:*}_without_near_pass.json"
   done
 fi

@@ -18,6 +18,7 @@ struct EvalDetectorFlags {
   std::vector<std::string> data;
   double min_height = 0, match_iou = 0.5, ignore_overlapped = 0;
   std::optional<double> threshold, nms, box_fusion, near_pass, near_pass_min_height;
+  std::optional<int> near_pass_min_image_height;
   std::vector<double> input_scale;
 };
 
@@ -39,6 +40,9 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   if (f.box_fusion) dopt.box_fusion_iou = *f.box_fusion;
   if (f.near_pass) dopt.near_pass_scale = *f.near_pass;
   if (f.near_pass_min_height) dopt.near_pass_min_height_px = *f.near_pass_min_height;
+  if (f.near_pass_min_image_height) {
+    dopt.near_pass_min_image_height_px = *f.near_pass_min_image_height;
+  }
   if (std::string why = dopt.validate(); !why.empty()) throw UserError("eval detector: " + why);
   detect::Detector det = detect::Detector::load(f.model, dopt);
   std::vector<io::YoloDataset> sets;
@@ -116,6 +120,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["input_scale"] = {input.scale_x, input.scale_y};
   j["near_pass_scale"] = dopt.near_pass_scale;
   j["near_pass_min_height_px"] = dopt.near_pass_min_height_px;
+  j["near_pass_min_image_height_px"] = dopt.near_pass_min_image_height_px;
   j["images"] = r.images;
   j["skipped_images"] = r.skipped;
   j["data"] = f.data;
@@ -177,12 +182,16 @@ void add_eval_detector_command(CLI::App& ev) {
                 "Weighted NMS: each kept box is the score-weighted mean of the boxes it "
                 "suppresses at this IoU or more (default 0.4; 0 = plain NMS)");
   c->add_option("--near-pass", f->near_pass,
-                "Also run each image shrunk by this factor (0..1, e.g. 0.5; default 0 = off) "
-                "and keep that pass's boxes of at least --near-pass-min-height px: near cones "
-                "larger than any in training");
+                "Near pass: also run each image at least --near-pass-min-image-height rows "
+                "tall shrunk by this factor and keep that pass's boxes of at least "
+                "--near-pass-min-height px, for near cones larger than any in training "
+                "(default 0.5; 0 = never)");
   c->add_option("--near-pass-min-height", f->near_pass_min_height,
                 "Lowest box the near pass keeps, px in the image as the detector sees it "
                 "(default 48)");
+  c->add_option("--near-pass-min-image-height", f->near_pass_min_image_height,
+                "Images the near pass runs on: at least this many rows as the detector sees "
+                "them (default 480, 1.5x the 320-row training frames; 0 = all)");
   c->add_option("--json", f->json, "Write the metrics here")->required();
   c->add_option("--draw", f->draw,
                 "Write the first images with truth (white) and detections (class colour) here");

@@ -20,11 +20,12 @@ detect:
   class_agnostic_nms: true
   box_fusion_iou: 0.4
   max_detections: 100
-  # A second, half-size pass for cones larger than training's (0 = off): +0.01-0.02 mAP on
-  # the real sets, none on the car's own frames, a third to a half more detector time
+  # A second, half-size pass for cones larger than training's (0 = never), on images at least
+  # near_pass_min_image_height_px tall only: the binned 800x320 frames never get it
   # (docs/detector.md, "A near pass").
-  near_pass_scale: 0
+  near_pass_scale: 0.5
   near_pass_min_height_px: 48
+  near_pass_min_image_height_px: 480
 mono:
   enabled: true
   keypoint_model: models/keypoints/keypoints.pt

@@ -23,6 +23,7 @@ std::string DetectorOptions::validate() const {
   if (!(near_pass_scale == 0 || (near_pass_scale > 0 && near_pass_scale < 1))) {
     return "near_pass_scale: must be 0 (off) or in (0, 1)";
   }
+  if (near_pass_min_image_height_px < 0) return "near_pass_min_image_height_px: must be >= 0";
   if (!(near_pass_min_height_px >= 0)) return "near_pass_min_height_px: must be >= 0";
   return {};
 }
@@ -91,7 +92,9 @@ std::vector<core::Result<std::vector<Detection>>> Detector::detect(
     std::vector<cv::Mat> batch;
     for (std::size_t i : idx) batch.push_back(bgr[i]);
     std::vector<std::vector<Detection>> raw = backend_->run(batch, options_.score_threshold);
-    if (options_.near_pass_scale > 0) add_near_pass(batch, raw);
+    if (options_.near_pass_scale > 0 && size.second >= options_.near_pass_min_image_height_px) {
+      add_near_pass(batch, raw);
+    }
     for (std::size_t k = 0; k < idx.size(); ++k) {
       out[idx[k]] = non_max_suppression(std::move(raw[k]), options_.nms_iou_threshold,
                                         options_.class_agnostic_nms, options_.max_detections,

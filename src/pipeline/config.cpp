@@ -42,6 +42,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("detect.max_detections", o.detect.detector.max_detections);
   f("detect.near_pass_scale", o.detect.detector.near_pass_scale);
   f("detect.near_pass_min_height_px", o.detect.detector.near_pass_min_height_px);
+  f("detect.near_pass_min_image_height_px", o.detect.detector.near_pass_min_image_height_px);
   f("mono.enabled", o.mono.enabled);
   f("mono.keypoint_model", o.mono.keypoint_model);
   f("mono.keypoint_margin", o.mono.keypoints.margin);

@@ -170,7 +170,8 @@ TEST(Detector, RunsBatchesAndReportsBadImagesPerImage) {
 
 // The near pass runs the image shrunk: on an image that is another one doubled (each pixel 2x2),
 // the half-size pass sees exactly that other image, so its boxes must be that image's boxes
-// mapped onto the doubled one, and only those at least near_pass_min_height_px tall.
+// mapped onto the doubled one, only those at least near_pass_min_height_px tall, and only on an
+// image at least near_pass_min_image_height_px tall.
 TEST(Detector, NearPassAddsTheShrunkImagesBoxesMappedBack) {
   const fs::path model = scratch("tiny_near.pt");
   train::write_untrained_model(tiny_network(), 5, model);
@@ -179,6 +180,7 @@ TEST(Detector, NearPassAddsTheShrunkImagesBoxesMappedBack) {
   o.nms_iou_threshold = 1.0;
   o.box_fusion_iou = 0;
   o.max_detections = 100000;
+  o.near_pass_scale = 0;
   cv::Mat small(64, 96, CV_8UC3);
   cv::randu(small, 0, 255);
   cv::Mat doubled;
@@ -200,6 +202,12 @@ TEST(Detector, NearPassAddsTheShrunkImagesBoxesMappedBack) {
 
   o.near_pass_scale = 0.5;
   o.near_pass_min_height_px = min_height;
+  o.near_pass_min_image_height_px = doubled.rows + 1;  // too small an image: no near pass
+  det.set_options(o);
+  const auto gated = det.detect(doubled);
+  ASSERT_TRUE(gated.ok());
+  EXPECT_EQ(gated->size(), plain->size());
+  o.near_pass_min_image_height_px = doubled.rows;
   det.set_options(o);
   const auto both = det.detect(doubled);
   ASSERT_TRUE(both.ok());
@@ -235,6 +243,9 @@ TEST(Detector, NearPassAddsTheShrunkImagesBoxesMappedBack) {
   bad = {};
   bad.near_pass_min_height_px = -1;
   EXPECT_NE(bad.validate().find("near_pass_min_height_px"), std::string::npos);
+  bad = {};
+  bad.near_pass_min_image_height_px = -1;
+  EXPECT_NE(bad.validate().find("near_pass_min_image_height_px"), std::string::npos);
   EXPECT_THROW(det.set_options(bad), std::invalid_argument);
 }
 

@@ -36,14 +36,19 @@ struct DetectorOptions {
   /// the synthetic validation recordings (docs/detector.md, "Weighted NMS").
   double box_fusion_iou = 0.4;
   int max_detections = 100;  ///< per image, after NMS
-  /// A second pass for near cones: the image is also run shrunk by this factor (0 < s < 1;
-  /// 0 = off) and that pass's boxes at least `near_pass_min_height_px` tall (in the image
-  /// given) join the full-size pass's before the NMS. A network sees cones only as large as
-  /// its training had (the simulator's nearest: ~136 px in the binned mono image) and boxes
-  /// the larger ones poorly or not at all; shrunk, they fall inside that range (SNIP, Singh &
-  /// Davis 2018, scores each scale only on the sizes it was trained for). Costs a pass of
-  /// s^2 the pixels.
-  double near_pass_scale = 0;
+  /// A second pass for near cones: an image at least `near_pass_min_image_height_px` tall is
+  /// also run shrunk by this factor (0 < s < 1; 0 = never) and that pass's boxes at least
+  /// `near_pass_min_height_px` tall (in the image given) join the full-size pass's before the
+  /// NMS. A network sees cones only as large as its training had (the simulator's nearest:
+  /// ~136 px in the binned mono image) and boxes the larger ones poorly or not at all; shrunk,
+  /// they fall inside that range (SNIP, Singh & Davis 2018, scores each scale only on the
+  /// sizes it was trained for). Costs a pass of s^2 the pixels (docs/detector.md).
+  double near_pass_scale = 0.5;
+  /// Only images at least this tall (px) get the near pass: 1.5x the 320 rows of the frames
+  /// the shipped models were trained on, since the same camera's cones grow with its
+  /// resolution. The car's binned 800x320 frames (and less, cropped above the horizon) never
+  /// get it, so its latency is unchanged; bgracing's 640-row frames do. 0 = every image.
+  int near_pass_min_image_height_px = 480;
   /// Boxes of the near pass lower than this (px, in the image given) are dropped: small cones
   /// shrunk lose detail, and the full-size pass boxes them better.
   double near_pass_min_height_px = 48;
