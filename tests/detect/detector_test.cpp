@@ -195,6 +195,7 @@ TEST(Detector, NearPassAddsTheShrunkImagesBoxesMappedBack) {
     for (double* e : {&d.box.x_min, &d.box.x_max, &d.box.y_min, &d.box.y_max}) *e = *e * 2 + 0.5;
     mapped.push_back(d);
   }
+  ASSERT_GE(mapped.size(), 2u);
   std::vector<double> heights;
   for (const auto& d : mapped) heights.push_back(d.box.height());
   std::nth_element(heights.begin(), heights.begin() + heights.size() / 2, heights.end());
