@@ -36,7 +36,10 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
   std::vector<detect::Detection> dets = detections;
   std::stable_sort(dets.begin(), dets.end(),
                    [](const auto& a, const auto& b) { return a.score > b.score; });
-  for (const auto& t : truth) ++truth_count_[static_cast<int>(t.cone_class)];
+  for (const auto& t : truth) {
+    ++truth_count_[static_cast<int>(t.cone_class)];
+    truth_heights_.push_back(t.box.height());
+  }
   std::vector<bool> used(truth.size(), false), used_at_threshold(truth.size(), false);
   for (const auto& d : dets) {
     int best = -1;
@@ -195,6 +198,11 @@ DetectionMetrics DetectionEvaluator::compute() const {
     bin.median_dy_px = median(dy);
     bin.median_dw_px = median(dw);
     bin.median_dh_px = median(dh);
+    bin.truth =
+        static_cast<int>(std::count_if(truth_heights_.begin(), truth_heights_.end(), [&](double h) {
+          return h >= edges[b] && h < edges[b + 1];
+        }));
+    bin.recall = bin.truth ? static_cast<double>(bin.n) / bin.truth : 0.0;
     m.median_iou_by_height.push_back(bin);
   }
   return m;
@@ -204,7 +212,8 @@ nlohmann::json to_json(const DetectionMetrics& m) {
   nlohmann::json per_class = nlohmann::json::object();
   for (int c = 0; c < core::kNumConeClasses; ++c)
     per_class[std::string(core::cone_class_name(static_cast<core::ConeClass>(c)))] = m.ap[c];
-  nlohmann::json bins = nlohmann::json::array(), errors = nlohmann::json::array();
+  nlohmann::json bins = nlohmann::json::array(), errors = nlohmann::json::array(),
+                 recalls = nlohmann::json::array();
   for (const auto& b : m.median_iou_by_height) {
     bins.push_back(
         {{"lo_px", b.lo_px}, {"hi_px", b.hi_px}, {"n", b.n}, {"median_iou", b.median_iou}});
@@ -215,6 +224,11 @@ nlohmann::json to_json(const DetectionMetrics& m) {
                       {"dy_px", b.median_dy_px},
                       {"dw_px", b.median_dw_px},
                       {"dh_px", b.median_dh_px}});
+    recalls.push_back({{"lo_px", b.lo_px},
+                       {"hi_px", b.hi_px},
+                       {"truth", b.truth},
+                       {"found", b.n},
+                       {"recall", b.recall}});
   }
   nlohmann::json confusion = nlohmann::json::object();
   for (int t = 0; t < core::kNumConeClasses; ++t) {
@@ -237,7 +251,8 @@ nlohmann::json to_json(const DetectionMetrics& m) {
           {"recall", m.recall},
           {"per_class", per_class},
           {"median_iou_by_height", bins},
-          {"median_box_error_by_height", errors}};
+          {"median_box_error_by_height", errors},
+          {"recall_by_height", recalls}};
 }
 
 }  // namespace conesight::eval

@@ -75,9 +75,47 @@ TEST(DetectionMetrics, TheBoxOffsetsAreSignedMediansPerHeightBin) {
     }
   }
   EXPECT_EQ(seen, 2);
+  for (const auto& b : m.median_iou_by_height) {
+    EXPECT_EQ(b.truth, b.n) << "every cone was found";
+    EXPECT_DOUBLE_EQ(b.recall, b.n ? 1.0 : 0.0);
+  }
   const auto j = to_json(m);
   ASSERT_TRUE(j.contains("median_box_error_by_height"));
   EXPECT_DOUBLE_EQ(j["median_box_error_by_height"][2]["dh_px"].get<double>(), 2.0);
+}
+
+TEST(DetectionMetrics, RecallByHeightCountsTheConesFoundOfEachSize) {
+  // Two 15-px cones, one found; a 100-px cone found only below the operating score; a 5-px
+  // cone below min_height_px, counted nowhere.
+  DetectionMetricsOptions o;
+  o.min_height_px = 8;
+  DetectionEvaluator ev(o);
+  const std::vector<TruthBox> truth = {{ConeClass::kBlue, {10, 10, 20, 25}},
+                                       {ConeClass::kBlue, {40, 10, 50, 25}},
+                                       {ConeClass::kYellow, {100, 10, 160, 110}},
+                                       {ConeClass::kYellow, {300, 10, 303, 15}}};
+  const std::vector<detect::Detection> dets = {{ConeClass::kBlue, {10, 10, 20, 25}, 0.9},
+                                               {ConeClass::kYellow, {100, 10, 160, 110}, 0.1}};
+  ev.add_image(dets, truth);
+  const DetectionMetrics m = ev.compute();
+  for (const auto& b : m.median_iou_by_height) {
+    if (b.lo_px == 10) {
+      EXPECT_EQ(b.truth, 2);
+      EXPECT_EQ(b.n, 1);
+      EXPECT_DOUBLE_EQ(b.recall, 0.5);
+    } else if (b.lo_px == 80) {
+      EXPECT_EQ(b.truth, 1);
+      EXPECT_EQ(b.n, 0);
+      EXPECT_DOUBLE_EQ(b.recall, 0.0);
+    } else {
+      EXPECT_EQ(b.truth, 0) << "bin " << b.lo_px;
+    }
+  }
+  const auto j = to_json(m);
+  ASSERT_TRUE(j.contains("recall_by_height"));
+  EXPECT_EQ(j["recall_by_height"][1]["truth"].get<int>(), 2);
+  EXPECT_EQ(j["recall_by_height"][1]["found"].get<int>(), 1);
+  EXPECT_DOUBLE_EQ(j["recall_by_height"][1]["recall"].get<double>(), 0.5);
 }
 
 TEST(DetectionMetrics, AConeFoundInTheWrongColourIsConfusedNotMissed) {

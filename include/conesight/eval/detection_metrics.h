@@ -43,8 +43,13 @@ struct DetectionMetricsOptions {
 
 struct HeightBin {
   double lo_px = 0, hi_px = 0;
-  int n = 0;
+  int n = 0;  ///< truth boxes of the bin matched at the operating score
   double median_iou = 0;
+  /// Truth boxes of the bin (at least min_height_px, not ignored as overlapped), and the share
+  /// of them matched at the operating score (n / truth; 0 for an empty bin): which sizes a
+  /// detector misses, e.g. near cones larger than any in its training.
+  int truth = 0;
+  double recall = 0;
   /// Signed medians of detection minus truth over the bin's matched boxes, px of the image as
   /// stored: the centre's x and y (y down) and the width and height. A systematic offset here
   /// (a label style the detector was not trained on, a half-pixel slip in a resize) costs IoU
@@ -98,7 +103,8 @@ class DetectionEvaluator {
   struct Matched {
     double height, iou, dx, dy, dw, dh;  // truth height; detection minus truth, px
   };
-  std::vector<Matched> matched_;  // at the operating threshold
+  std::vector<Matched> matched_;       // at the operating threshold
+  std::vector<double> truth_heights_;  // every counted truth box, px
   int detections_at_threshold_ = 0, true_positives_at_threshold_ = 0;
   std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused_{};
   std::array<int, core::kNumConeClasses> missed_{};
@@ -114,7 +120,8 @@ double average_precision(const std::vector<bool>& true_positive_by_score, int tr
 /// "median_box_error_by_height" (list of {"lo_px","hi_px","n","dx_px","dy_px","dw_px","dh_px"}:
 /// the signed median offsets of HeightBin), "confusion" (truth class name -> {"missed": n,
 /// detected class name -> n}: DetectionMetrics::confused and missed), "false_positives"
-/// ({"duplicate","wrong_class","poorly_placed","background"}).
+/// ({"duplicate","wrong_class","poorly_placed","background"}), "recall_by_height" (list of
+/// {"lo_px","hi_px","truth","found","recall"}: HeightBin::truth, n and recall).
 nlohmann::json to_json(const DetectionMetrics& m);
 
 /// How evaluate_detector() feeds the images to the detector.
