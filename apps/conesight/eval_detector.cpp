@@ -43,7 +43,6 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   if (f.near_pass_min_image_height) {
     dopt.near_pass_min_image_height_px = *f.near_pass_min_image_height;
   }
-  if (std::string why = dopt.validate(); !why.empty()) throw UserError("eval detector: " + why);
   detect::Detector det = detect::Detector::load(f.model, dopt);
   std::vector<io::YoloDataset> sets;
   for (const auto& d : f.data) sets.push_back(io::open_yolo_dataset(d));
@@ -98,7 +97,7 @@ void run_eval_detector(const EvalDetectorFlags& f) {
     std::cerr << ")\n";
   }
   for (const auto& b : m.median_iou_by_height) {
-    if (b.n == 0 && b.truth == 0) continue;
+    if (b.truth == 0) continue;
     std::cerr << "  height " << std::setw(4) << static_cast<int>(b.lo_px) << "-" << std::setw(4)
               << (b.hi_px > 1e6 ? std::string("inf") : std::to_string(static_cast<int>(b.hi_px)))
               << " px: found " << b.n << " of " << b.truth << ", median IoU " << b.median_iou

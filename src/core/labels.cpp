@@ -13,4 +13,9 @@ double iou(const Box& a, const Box& b) {
   return uni > 0 ? inter / uni : 0.0;
 }
 
+Box resized_box(const Box& b, double sx, double sy) {
+  return {(b.x_min + 0.5) * sx - 0.5, (b.y_min + 0.5) * sy - 0.5, (b.x_max + 0.5) * sx - 0.5,
+          (b.y_max + 0.5) * sy - 0.5};
+}
+
 }  // namespace conesight::core

@@ -119,11 +119,7 @@ void Detector::add_near_pass(const std::vector<cv::Mat>& batch,
   std::vector<std::vector<Detection>> near = backend_->run(shrunk, options_.score_threshold);
   for (std::size_t i = 0; i < near.size(); ++i) {
     for (Detection d : near[i]) {
-      // Pixel centres: edge e of the small image is at (e + 0.5) * f - 0.5 in the big one.
-      d.box.x_min = (d.box.x_min + 0.5) * fx - 0.5;
-      d.box.x_max = (d.box.x_max + 0.5) * fx - 0.5;
-      d.box.y_min = (d.box.y_min + 0.5) * fy - 0.5;
-      d.box.y_max = (d.box.y_max + 0.5) * fy - 0.5;
+      d.box = core::resized_box(d.box, fx, fy);
       if (d.box.height() >= options_.near_pass_min_height_px) raw[i].push_back(d);
     }
   }

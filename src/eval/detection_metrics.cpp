@@ -297,16 +297,11 @@ DetectorEvalReport evaluate_detector(
                    input.scale_x * input.scale_y < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
         auto found = detector.detect(resized);
         if (!found) return found;
-        // Pixel centres are at integers (docs/conventions.md): cv::resize maps u to
-        // (u + 0.5) * s - 0.5, s the true factor of the whole-pixel sizes, so that is undone.
-        const double sx = static_cast<double>(resized.cols) / s->image.cols;
-        const double sy = static_cast<double>(resized.rows) / s->image.rows;
+        // Back by the true factors of the whole-pixel sizes, not the requested ones.
+        const double sx = static_cast<double>(s->image.cols) / resized.cols;
+        const double sy = static_cast<double>(s->image.rows) / resized.rows;
         std::vector<detect::Detection> mapped = std::move(found).value();
-        const auto back = [](double u, double scale) { return (u + 0.5) / scale - 0.5; };
-        for (auto& det : mapped) {
-          det.box = {back(det.box.x_min, sx), back(det.box.y_min, sy), back(det.box.x_max, sx),
-                     back(det.box.y_max, sy)};
-        }
+        for (auto& det : mapped) det.box = core::resized_box(det.box, sx, sy);
         return mapped;
       }();
       if (!dets) {

@@ -81,12 +81,9 @@ PrepareSummary prepare_yolo_dataset(const YoloDataset& ds, const fs::path& out,
       cv::resize(img, img, cv::Size(), fx, sum.scale,
                  fx * sum.scale < 1 ? cv::INTER_AREA : cv::INTER_LINEAR);
     }
-    // Image coordinates scale about the edge origin (-0.5).
     const double sx = static_cast<double>(img.cols) / sample.width;
     const double sy = static_cast<double>(img.rows) / sample.height;
-    for (auto& b : sample.boxes)
-      b.box = {(b.box.x_min + 0.5) * sx - 0.5, (b.box.y_min + 0.5) * sy - 0.5,
-               (b.box.x_max + 0.5) * sx - 0.5, (b.box.y_max + 0.5) * sy - 0.5};
+    for (auto& b : sample.boxes) b.box = core::resized_box(b.box, sx, sy);
     if (o.box_scale_x != 1.0 || o.box_scale_y != 1.0) {
       for (auto& b : sample.boxes) {
         const double cx = (b.box.x_min + b.box.x_max) / 2, cy = (b.box.y_min + b.box.y_max) / 2;

@@ -23,6 +23,11 @@ struct Box {
 /// Intersection over union of two boxes (0 when either is empty).
 double iou(const Box& a, const Box& b);
 
+/// The same box in the image resized by sx (columns) and sy (rows), e.g. by cv::resize to
+/// (round(W sx), round(H sy)) with sx, sy the exact ratios of the sizes. Pixel centres are at
+/// integers, so edges scale about the image's corner at -0.5: u -> (u + 0.5) s - 0.5.
+Box resized_box(const Box& b, double sx, double sy);
+
 /// One keypoint label.
 struct KeypointLabel {
   Vec2 pixel{0, 0};       ///< projected position (may be outside the image)
