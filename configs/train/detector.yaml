@@ -7,6 +7,8 @@ network:
   # stem_stride: 2
   # stages: [[24, 1], [48, 2], [96, 2], [192, 1]]   # [channels, residual blocks], stride 2 each
   # neck_convs: 1
+  # num_heads: 3           # the last num_heads stages get a head: 4 adds one at stride 4
+  # anchors_per_head: 3    # (with anchors_from_data, k-means makes num_heads * this anchors)
   # input_width: 800
   # input_height: 320
 anchors_from_data: true    # k-means (9 anchors) on the training boxes

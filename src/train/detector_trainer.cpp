@@ -1,5 +1,6 @@
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -24,6 +25,9 @@ using detect::internal::YoloNet;
 std::string DetectorTrainOptions::validate() const {
   if (std::string why = validate_loop(); !why.empty()) return why;
   if (std::string why = network.validate(); !why.empty() && !anchors_from_data) {
+    if (static_cast<int>(network.anchors.size()) != network.num_heads * network.anchors_per_head) {
+      why += " (anchors_from_data computes them for the heads)";
+    }
     return "network: " + why;
   }
   if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
@@ -236,8 +240,15 @@ TrainResult train_detector(const DetectorTrainOptions& o,
       // A set of only tiny cones still gets anchors, from all of its boxes.
       if (tall.size() < sizes.size() / 10 + 1) tall = sizes;
       const auto a = detect::kmeans_anchors(tall, cfg.num_heads * cfg.anchors_per_head, o.seed);
-      if (static_cast<int>(a.anchors.size()) == cfg.num_heads * cfg.anchors_per_head) {
+      const int needed = cfg.num_heads * cfg.anchors_per_head;
+      if (static_cast<int>(a.anchors.size()) == needed) {
         cfg.anchors = a.anchors;
+      } else if (static_cast<int>(cfg.anchors.size()) != needed) {
+        throw std::invalid_argument(
+            "train detector: k-means found only " + std::to_string(a.anchors.size()) +
+            " distinct box sizes in the training data for the " + std::to_string(needed) +
+            " anchors of " + std::to_string(cfg.num_heads) +
+            " heads; use more data or fewer heads (network.num_heads, network.anchors_per_head)");
       }
       std::string s;
       for (const auto& an : cfg.anchors) s += " " + fmt(an.width, 1) + "x" + fmt(an.height, 1);
@@ -443,6 +454,10 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           o.network.stem_stride = yaml_scalar<int>(nk.second, f, full);
         else if (k == "neck_convs")
           o.network.neck_convs = yaml_scalar<int>(nk.second, f, full);
+        else if (k == "num_heads")
+          o.network.num_heads = yaml_scalar<int>(nk.second, f, full);
+        else if (k == "anchors_per_head")
+          o.network.anchors_per_head = yaml_scalar<int>(nk.second, f, full);
         else if (k == "stages") {
           o.network.stages.clear();
           for (const auto& s : nk.second) {
@@ -459,7 +474,13 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
         else
           throw core::ConfigError(f, full, "unknown key");
       }
-      if (std::string why = o.network.validate(); !why.empty()) {
+      // The anchors' count follows num_heads and anchors_per_head: k-means fills them
+      // (anchors_from_data), and DetectorTrainOptions::validate says so when that is off.
+      detect::NetworkConfig shape = o.network;
+      shape.anchors.resize(static_cast<std::size_t>(std::max(0, shape.num_heads)) *
+                               static_cast<std::size_t>(std::max(0, shape.anchors_per_head)),
+                           detect::BoxSize{1, 1});
+      if (std::string why = shape.validate(); !why.empty()) {
         throw core::ConfigError(f, "network", why);
       }
     } else if (key == "loss") {

@@ -390,6 +390,34 @@ TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
   expect_same_detections(r.model, onnx.string() + ".onnx", data);
 }
 
+TEST(DetectorTraining, AFourthHeadAtStrideFourTrainsAndExports) {
+  // Every stage gets a head, the finest at stride 4 (network.num_heads), with anchors from
+  // k-means for all four: the native network and both exports agree.
+  const fs::path data = write_dataset("four_heads_data", 8, 96, 64, 17);  // >= 12 box sizes
+  DetectorTrainOptions o = quick_options(data, scratch("four_heads_run"), 96, 64);
+  o.network.num_heads = 4;
+  o.epochs = 2;
+  ASSERT_EQ(o.validate(), "");
+  const TrainResult r = train_detector(o, quiet);
+  const detect::NetworkConfig cfg = detect::internal::load_model(r.model).net->config;
+  ASSERT_EQ(cfg.num_heads, 4);
+  EXPECT_EQ(cfg.head_stride(0), 4);
+  EXPECT_EQ(cfg.head_stride(3), 32);
+  ASSERT_EQ(cfg.anchors.size(), 12u);
+  for (std::size_t i = 1; i < cfg.anchors.size(); ++i) {
+    EXPECT_LE(cfg.anchors[i - 1].width * cfg.anchors[i - 1].height,
+              cfg.anchors[i].width * cfg.anchors[i].height);
+  }
+  const fs::path stem = scratch("four_heads_out") / "tiny4";
+  detect::export_darknet(r.model, stem);
+  expect_same_detections(r.model, stem.string() + ".cfg", data);
+  detect::export_onnx(r.model, stem);
+  expect_same_detections(r.model, stem.string() + ".onnx", data);
+  // Without k-means the preset's 9 anchors cannot fill 4 heads of 3: said so.
+  o.anchors_from_data = false;
+  EXPECT_NE(o.validate().find("anchors_from_data"), std::string::npos) << o.validate();
+}
+
 TEST(DetectorTraining, DarknetYoloLayersAreDecodedByOpenCv) {
   // The path of a team's own Darknet YOLOv3: [yolo] layers, a .names file, OpenCV decoding.
   const fs::path data = write_dataset("yolo_data", 4, 96, 64, 29);
@@ -507,6 +535,17 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_EQ(o.epochs, 3);
   EXPECT_EQ(o.network.name, "tiny");
   EXPECT_EQ(o.gains.cls, 2);
+  // The head count may change without anchors (k-means fills them), but not past the stages.
+  EXPECT_EQ(error_of("network: {preset: compact, num_heads: 4, anchors_per_head: 2}\n"),
+            "no error");
+  DetectorTrainOptions four;
+  load_train_config(dir / "c.yaml", four);
+  EXPECT_EQ(four.network.num_heads, 4);
+  EXPECT_EQ(four.network.anchors_per_head, 2);
+  EXPECT_NE(error_of("network: {num_heads: 5}\n").find("'network': stages: need at least"),
+            std::string::npos);
+  EXPECT_NE(error_of("network: {anchors_per_head: 0}\n").find("anchors_per_head"),
+            std::string::npos);
 }
 
 }  // namespace
