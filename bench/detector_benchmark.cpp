@@ -18,13 +18,27 @@ namespace {
 namespace fs = std::filesystem;
 using conesight::detect::Detector;
 
+// A preset, or "compact_four_heads": compact with a fourth head at stride 4 (the training
+// configuration's network.num_heads: 4). Only the anchors' count changes the cost.
+conesight::detect::NetworkConfig network_for(const std::string& name) {
+  if (name != "compact_four_heads") return conesight::detect::network_preset(name);
+  conesight::detect::NetworkConfig c = conesight::detect::compact_network();
+  c.num_heads = 4;
+  std::vector<conesight::detect::BoxSize> finer;
+  for (int i = 0; i < c.anchors_per_head; ++i) {
+    finer.push_back({c.anchors[i].width / 2, c.anchors[i].height / 2});
+  }
+  c.anchors.insert(c.anchors.begin(), finer.begin(), finer.end());
+  return c;
+}
+
 fs::path model_for(const std::string& preset) {
   const char* src = std::getenv("CONESIGHT_SOURCE_DIR");
   const fs::path shipped =
       fs::path(src ? src : CONESIGHT_SOURCE_DIR) / "models/detector" / (preset + ".pt");
   if (preset == "compact" && fs::exists(shipped)) return shipped;
   const fs::path tmp = fs::temp_directory_path() / ("conesight_bench_" + preset + ".pt");
-  conesight::train::write_untrained_model(conesight::detect::network_preset(preset), 1, tmp);
+  conesight::train::write_untrained_model(network_for(preset), 1, tmp);
   return tmp;
 }
 
@@ -87,6 +101,11 @@ BENCHMARK_CAPTURE(BM_Detector, compact_libtorch_near_pass, std::string("compact"
 BENCHMARK_CAPTURE(BM_Detector, compact_libtorch_1_thread, std::string("compact"),
                   std::string("libtorch"), 1)
     ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Detector, compact_four_heads_libtorch, std::string("compact_four_heads"),
+                  std::string("libtorch"))
+    ->Arg(1)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, tiny_libtorch, std::string("tiny"), std::string("libtorch"))
