@@ -5,6 +5,19 @@
 namespace conesight::detect {
 
 std::string NetworkConfig::validate() const {
+  if (std::string why = validate_shape(); !why.empty()) return why;
+  if (static_cast<int>(anchors.size()) != num_heads * anchors_per_head) {
+    return "anchors: need num_heads * anchors_per_head = " +
+           std::to_string(num_heads * anchors_per_head) + " sizes, got " +
+           std::to_string(anchors.size());
+  }
+  for (const auto& a : anchors) {
+    if (!(a.width > 0) || !(a.height > 0)) return "anchors: sizes must be positive";
+  }
+  return {};
+}
+
+std::string NetworkConfig::validate_shape() const {
   if (num_classes < 1) return "num_classes: must be at least 1";
   if (stem_channels < 1) return "stem_channels: must be at least 1";
   if (stem_stride != 1 && stem_stride != 2) return "stem_stride: must be 1 or 2";
@@ -20,14 +33,6 @@ std::string NetworkConfig::validate() const {
   }
   if (neck_convs != 1 && neck_convs != 3 && neck_convs != 5) return "neck_convs: must be 1, 3 or 5";
   if (anchors_per_head < 1) return "anchors_per_head: must be at least 1";
-  if (static_cast<int>(anchors.size()) != num_heads * anchors_per_head) {
-    return "anchors: need num_heads * anchors_per_head = " +
-           std::to_string(num_heads * anchors_per_head) + " sizes, got " +
-           std::to_string(anchors.size());
-  }
-  for (const auto& a : anchors) {
-    if (!(a.width > 0) || !(a.height > 0)) return "anchors: sizes must be positive";
-  }
   if (input_width < 1 || input_height < 1 || input_width % max_stride() != 0 ||
       input_height % max_stride() != 0) {
     return "input_width, input_height: must be positive multiples of the largest stride (" +

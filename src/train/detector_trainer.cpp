@@ -24,11 +24,9 @@ using detect::internal::YoloNet;
 
 std::string DetectorTrainOptions::validate() const {
   if (std::string why = validate_loop(); !why.empty()) return why;
+  if (std::string why = network.validate_shape(); !why.empty()) return "network: " + why;
   if (std::string why = network.validate(); !why.empty() && !anchors_from_data) {
-    if (static_cast<int>(network.anchors.size()) != network.num_heads * network.anchors_per_head) {
-      why += " (anchors_from_data computes them for the heads)";
-    }
-    return "network: " + why;
+    return "network: " + why + " (anchors_from_data computes them for the heads)";
   }
   if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
   if (!(anchor_min_height_px >= 0)) return "anchor_min_height_px: must be >= 0";
@@ -474,13 +472,9 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
         else
           throw core::ConfigError(f, full, "unknown key");
       }
-      // The anchors' count follows num_heads and anchors_per_head: k-means fills them
+      // The anchors follow num_heads and anchors_per_head: k-means fills them
       // (anchors_from_data), and DetectorTrainOptions::validate says so when that is off.
-      detect::NetworkConfig shape = o.network;
-      shape.anchors.resize(static_cast<std::size_t>(std::max(0, shape.num_heads)) *
-                               static_cast<std::size_t>(std::max(0, shape.anchors_per_head)),
-                           detect::BoxSize{1, 1});
-      if (std::string why = shape.validate(); !why.empty()) {
+      if (std::string why = o.network.validate_shape(); !why.empty()) {
         throw core::ConfigError(f, "network", why);
       }
     } else if (key == "loss") {

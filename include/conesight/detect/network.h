@@ -44,6 +44,8 @@ struct NetworkConfig {
 
   /// Empty when valid, otherwise what is wrong (e.g. "stages: need at least num_heads (3)").
   std::string validate() const;
+  /// validate() but for the anchors, which k-means may still fill (one per head and slot).
+  std::string validate_shape() const;
   /// Stride of head h (0 = finest), px.
   int head_stride(int h) const;
   /// The largest stride: input sizes must be multiples of it (they are padded to one).
