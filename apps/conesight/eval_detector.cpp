@@ -97,13 +97,15 @@ void run_eval_detector(const EvalDetectorFlags& f) {
     std::cerr << ")\n";
   }
   for (const auto& b : m.median_iou_by_height) {
-    if (b.truth == 0) continue;
+    if (b.truth == 0 && b.false_positives == 0) continue;
     std::cerr << "  height " << std::setw(4) << static_cast<int>(b.lo_px) << "-" << std::setw(4)
               << (b.hi_px > 1e6 ? std::string("inf") : std::to_string(static_cast<int>(b.hi_px)))
               << " px: found " << b.n << " of " << b.truth << ", median IoU " << b.median_iou
               << "; detection - truth: centre " << std::showpos << std::setprecision(2)
               << b.median_dx_px << ", " << b.median_dy_px << " px, size " << b.median_dw_px << " x "
-              << b.median_dh_px << " px" << std::noshowpos << std::setprecision(3) << "\n";
+              << b.median_dh_px << " px" << std::noshowpos << std::setprecision(3)
+              << "; false positives " << b.false_positives << " (" << b.false_positives_background
+              << " on nothing labelled)\n";
   }
   std::cerr << std::defaultfloat;
   nlohmann::json j = eval::to_json(m);

@@ -75,6 +75,7 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
         }
       }
       auto& fp = false_positives_;
+      bool background = false;
       if (same_used >= options_.iou_threshold) {
         ++fp.duplicate;
       } else if (other >= options_.iou_threshold) {
@@ -83,7 +84,9 @@ void DetectionEvaluator::add_image(const std::vector<detect::Detection>& detecti
         ++fp.poorly_placed;
       } else {
         ++fp.background;
+        background = true;
       }
+      false_positives_by_height_.push_back({d.box.height(), background});
     }
     scored_.push_back({d.score, tp, static_cast<int>(d.cone_class)});
     if (d.score >= options_.score_threshold) {
@@ -203,6 +206,11 @@ DetectionMetrics DetectionEvaluator::compute() const {
           return h >= edges[b] && h < edges[b + 1];
         }));
     bin.recall = bin.truth ? static_cast<double>(bin.n) / bin.truth : 0.0;
+    for (const auto& fp : false_positives_by_height_) {
+      if (fp.height < edges[b] || fp.height >= edges[b + 1]) continue;
+      ++bin.false_positives;
+      bin.false_positives_background += fp.background;
+    }
     m.median_iou_by_height.push_back(bin);
   }
   return m;
@@ -213,7 +221,7 @@ nlohmann::json to_json(const DetectionMetrics& m) {
   for (int c = 0; c < core::kNumConeClasses; ++c)
     per_class[std::string(core::cone_class_name(static_cast<core::ConeClass>(c)))] = m.ap[c];
   nlohmann::json bins = nlohmann::json::array(), errors = nlohmann::json::array(),
-                 recalls = nlohmann::json::array();
+                 recalls = nlohmann::json::array(), fps = nlohmann::json::array();
   for (const auto& b : m.median_iou_by_height) {
     bins.push_back(
         {{"lo_px", b.lo_px}, {"hi_px", b.hi_px}, {"n", b.n}, {"median_iou", b.median_iou}});
@@ -229,6 +237,10 @@ nlohmann::json to_json(const DetectionMetrics& m) {
                        {"truth", b.truth},
                        {"found", b.n},
                        {"recall", b.recall}});
+    fps.push_back({{"lo_px", b.lo_px},
+                   {"hi_px", b.hi_px},
+                   {"false_positives", b.false_positives},
+                   {"background", b.false_positives_background}});
   }
   nlohmann::json confusion = nlohmann::json::object();
   for (int t = 0; t < core::kNumConeClasses; ++t) {
@@ -252,7 +264,8 @@ nlohmann::json to_json(const DetectionMetrics& m) {
           {"per_class", per_class},
           {"median_iou_by_height", bins},
           {"median_box_error_by_height", errors},
-          {"recall_by_height", recalls}};
+          {"recall_by_height", recalls},
+          {"false_positives_by_height", fps}};
 }
 
 }  // namespace conesight::eval

@@ -118,6 +118,44 @@ TEST(DetectionMetrics, RecallByHeightCountsTheConesFoundOfEachSize) {
   EXPECT_DOUBLE_EQ(j["recall_by_height"][1]["recall"].get<double>(), 0.5);
 }
 
+TEST(DetectionMetrics, FalsePositivesByHeightBinTheDetectionsOwnBoxes) {
+  // A 15-px cone found; a 15-px box on nothing; a 60-px box on nothing; a 60-px box half on
+  // a 50-px cone of its class (poorly placed, not background); a 100-px box on nothing below
+  // the operating score (not a false positive at it); a 5-px box below min_height_px (ignored).
+  DetectionMetricsOptions o;
+  o.min_height_px = 8;
+  DetectionEvaluator ev(o);
+  const std::vector<TruthBox> truth = {{ConeClass::kBlue, {10, 10, 20, 25}},
+                                       {ConeClass::kYellow, {400, 10, 440, 60}}};
+  const std::vector<detect::Detection> dets = {
+      {ConeClass::kBlue, {10, 10, 20, 25}, 0.9},    {ConeClass::kBlue, {100, 10, 110, 25}, 0.8},
+      {ConeClass::kBlue, {200, 10, 240, 70}, 0.7},  {ConeClass::kYellow, {420, 30, 460, 90}, 0.7},
+      {ConeClass::kBlue, {600, 10, 660, 110}, 0.1}, {ConeClass::kBlue, {700, 10, 703, 15}, 0.9}};
+  ev.add_image(dets, truth);
+  const DetectionMetrics m = ev.compute();
+  EXPECT_EQ(m.false_positives.background, 2);
+  EXPECT_EQ(m.false_positives.poorly_placed, 1);
+  int total = 0;
+  for (const auto& b : m.median_iou_by_height) {
+    total += b.false_positives;
+    if (b.lo_px == 10) {
+      EXPECT_EQ(b.false_positives, 1);
+      EXPECT_EQ(b.false_positives_background, 1);
+    } else if (b.lo_px == 50) {
+      EXPECT_EQ(b.false_positives, 2);
+      EXPECT_EQ(b.false_positives_background, 1);
+    } else {
+      EXPECT_EQ(b.false_positives, 0) << "bin " << b.lo_px;
+    }
+  }
+  EXPECT_EQ(total, 3);
+  const auto j = to_json(m);
+  ASSERT_TRUE(j.contains("false_positives_by_height"));
+  EXPECT_EQ(j["false_positives_by_height"][4]["lo_px"].get<double>(), 50);
+  EXPECT_EQ(j["false_positives_by_height"][4]["false_positives"].get<int>(), 2);
+  EXPECT_EQ(j["false_positives_by_height"][4]["background"].get<int>(), 1);
+}
+
 TEST(DetectionMetrics, AConeFoundInTheWrongColourIsConfusedNotMissed) {
   DetectionEvaluator ev;  // operating score 0.5
   std::vector<TruthBox> truth = {{ConeClass::kLargeOrange, {10, 10, 30, 50}},

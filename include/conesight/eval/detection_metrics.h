@@ -55,6 +55,11 @@ struct HeightBin {
   /// (a label style the detector was not trained on, a half-pixel slip in a resize) costs IoU
   /// on small boxes that no NMS setting recovers; noise around zero is the network's.
   double median_dx_px = 0, median_dy_px = 0, median_dw_px = 0, median_dh_px = 0;
+  /// False positives at the operating score whose own box height falls in the bin, and how
+  /// many of those lie on nothing labelled (DetectionMetrics::FalsePositives::background).
+  /// Small ones on nothing may be far cones a real set's labels miss; large ones are things
+  /// the detector takes for cones.
+  int false_positives = 0, false_positives_background = 0;
 };
 
 struct DetectionMetrics {
@@ -105,6 +110,11 @@ class DetectionEvaluator {
   };
   std::vector<Matched> matched_;       // at the operating threshold
   std::vector<double> truth_heights_;  // every counted truth box, px
+  struct FalsePositive {
+    double height;  // px, the detection's
+    bool background;
+  };
+  std::vector<FalsePositive> false_positives_by_height_;  // at the operating threshold
   int detections_at_threshold_ = 0, true_positives_at_threshold_ = 0;
   std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused_{};
   std::array<int, core::kNumConeClasses> missed_{};
@@ -121,7 +131,9 @@ double average_precision(const std::vector<bool>& true_positive_by_score, int tr
 /// the signed median offsets of HeightBin), "confusion" (truth class name -> {"missed": n,
 /// detected class name -> n}: DetectionMetrics::confused and missed), "false_positives"
 /// ({"duplicate","wrong_class","poorly_placed","background"}), "recall_by_height" (list of
-/// {"lo_px","hi_px","truth","found","recall"}: HeightBin::truth, n and recall).
+/// {"lo_px","hi_px","truth","found","recall"}: HeightBin::truth, n and recall),
+/// "false_positives_by_height" (list of {"lo_px","hi_px","false_positives","background"}:
+/// HeightBin::false_positives and false_positives_background, by the detection's height).
 nlohmann::json to_json(const DetectionMetrics& m);
 
 /// How evaluate_detector() feeds the images to the detector.
