@@ -47,3 +47,5 @@ augment:
   occlusion_probability: 0.3
   distractor_probability: 0  # draw non-cone things (overlays, buttons, signs) away from the cones
   max_distractors: 6         # ... 1 to this many per image (the recipe's stage 3: 0.25)
+  haze_probability: 0        # blend toward a bright airlight, most at the top row (far cones)
+  haze_strength: 0.45        # ... with at most this weight

@@ -14,7 +14,8 @@ std::string AugmentOptions::validate() const {
   if (!(aspect >= 0 && aspect < 1)) return "aspect: must be in [0, 1)";
   auto prob = [](double p) { return p >= 0 && p <= 1; };
   if (!prob(flip_probability) || !prob(blur_probability) || !prob(noise_probability) ||
-      !prob(jpeg_probability) || !prob(occlusion_probability) || !prob(distractor_probability)) {
+      !prob(jpeg_probability) || !prob(occlusion_probability) || !prob(distractor_probability) ||
+      !prob(haze_probability)) {
     return "probabilities must be in 0..1";
   }
   if (!(hue_shift_deg >= 0 && hue_shift_deg <= 20)) {
@@ -23,11 +24,28 @@ std::string AugmentOptions::validate() const {
   if (!(saturation >= 0 && saturation < 1) || !(value >= 0 && value < 1)) {
     return "saturation, value: must be in [0, 1)";
   }
+  if (!(haze_strength >= 0 && haze_strength < 1)) return "haze_strength: must be in [0, 1)";
   if (max_distractors < 1 || max_distractors > 50) return "max_distractors: must be in 1..50";
   if (!(min_visible_fraction > 0 && min_visible_fraction <= 1)) {
     return "min_visible_fraction: must be in (0, 1]";
   }
   return {};
+}
+
+void add_haze(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
+  const double strength = rng.uniform(0.4, 1.0) * o.haze_strength;
+  const double grey = rng.uniform(150, 240);
+  const cv::Vec3d air(grey + rng.uniform(-6, 6), grey + rng.uniform(-6, 6),
+                      grey + rng.uniform(-6, 6));
+  for (int y = 0; y < img.rows; ++y) {
+    const double w = strength * (1.0 - static_cast<double>(y) / img.rows);
+    auto* row = img.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < img.cols; ++x) {
+      for (int c = 0; c < 3; ++c) {
+        row[x][c] = cv::saturate_cast<uchar>((1 - w) * row[x][c] + w * air[c]);
+      }
+    }
+  }
 }
 
 void augment_photometric(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
@@ -265,6 +283,8 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
     if (o.distractor_probability > 0 && rng.bernoulli(o.distractor_probability)) {
       add_distractors(out.image, out.boxes, o, rng);
     }
+    // In the scene, before the camera's colour, blur, noise and JPEG; no coin when off.
+    if (o.haze_probability > 0 && rng.bernoulli(o.haze_probability)) add_haze(out.image, o, rng);
     augment_photometric(out.image, o, rng);
     if (rng.bernoulli(o.occlusion_probability)) occlude(out.image, out.boxes, rng);
   }

@@ -286,7 +286,8 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"extra_anchor_iou", o.gains.extra_anchor_iou}}},
                         {"anchor_min_height_px", o.anchor_min_height_px},
                         {"augment", o.augment.enabled},
-                        {"augment_distractor_probability", o.augment.distractor_probability}};
+                        {"augment_distractor_probability", o.augment.distractor_probability},
+                        {"augment_haze_probability", o.augment.haze_probability}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
     std::ofstream(o.out / "options.json") << j.dump(2);
@@ -531,6 +532,10 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           a.distractor_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "max_distractors")
           a.max_distractors = yaml_scalar<int>(ak.second, f, full);
+        else if (k == "haze_probability")
+          a.haze_probability = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "haze_strength")
+          a.haze_strength = yaml_scalar<double>(ak.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }

@@ -1,10 +1,11 @@
 // Scope: train — the distractor augmentation: it draws on the image but never on a cone's box,
 // repeats with the seed, is off by default without changing the random stream, and its
-// options are validated.
+// options are validated; the haze: more at the top than at the bottom, hue kept, off by default.
 #include "conesight/train/augment.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -110,6 +111,52 @@ TEST(Distractors, BadOptionsAreNamed) {
   EXPECT_NE(o.validate().find("max_distractors"), std::string::npos);
   o.max_distractors = 6;
   EXPECT_EQ(o.validate(), "");
+}
+
+// Chroma (largest minus smallest channel of the mean colour) and contrast against the road
+// of the painted cone in `box`.
+std::pair<double, double> saturation_and_contrast(const cv::Mat& img, const core::Box& box) {
+  const cv::Rect r(cv::Point(static_cast<int>(box.x_min) + 1, static_cast<int>(box.y_min) + 1),
+                   cv::Point(static_cast<int>(box.x_max), static_cast<int>(box.y_max)));
+  const cv::Scalar cone = cv::mean(img(r)), road = img.at<cv::Vec3b>(r.y, r.x - 5);
+  const double hi = std::max({cone[0], cone[1], cone[2]}),
+               lo = std::min({cone[0], cone[1], cone[2]});
+  return {hi - lo, cv::norm(cone - road)};
+}
+
+TEST(Haze, TakesContrastFromTheTopRowsAndKeepsTheBottomAndTheHue) {
+  std::vector<io::YoloBox> boxes;
+  const cv::Mat original = scene(boxes);
+  AugmentOptions o;
+  EXPECT_EQ(o.haze_probability, 0);
+  o.haze_strength = 0.6;
+  // boxes[3] is the far cone (rows 120..133), boxes[2] the near one (rows 200..290).
+  const auto [far_s0, far_c0] = saturation_and_contrast(original, boxes[3].box);
+  const auto [near_s0, near_c0] = saturation_and_contrast(original, boxes[2].box);
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    cv::Mat img = original.clone();
+    core::Rng rng(seed);
+    add_haze(img, o, rng);
+    const auto [far_s, far_c] = saturation_and_contrast(img, boxes[3].box);
+    const auto [near_s, near_c] = saturation_and_contrast(img, boxes[2].box);
+    // w(y) = s (1 - y / 320) with s >= 0.4 * 0.6: at row ~127 at least 0.14 of the pixel is
+    // airlight, so contrast and chroma keep at most 0.86 of theirs (chroma plus the airlight's
+    // own +-6 tint); at row ~245 (the near box's middle) under a quarter as much goes.
+    EXPECT_LT(far_c, 0.9 * far_c0) << "seed " << seed;
+    EXPECT_LT(far_s, 0.9 * far_s0) << "seed " << seed;
+    EXPECT_GT(near_c / near_c0, far_c / far_c0) << "seed " << seed;
+    EXPECT_EQ(img.at<cv::Vec3b>(319, 0), original.at<cv::Vec3b>(319, 0));
+    // A near-neutral airlight moves the cone's hue by a few degrees at most.
+    cv::Mat a, b;
+    cv::cvtColor(original(cv::Rect(101, 151, 18, 28)), a, cv::COLOR_BGR2HSV);
+    cv::cvtColor(img(cv::Rect(101, 151, 18, 28)), b, cv::COLOR_BGR2HSV);
+    EXPECT_NEAR(cv::mean(a)[0], cv::mean(b)[0], 3) << "seed " << seed;
+  }
+  o.haze_strength = 1;
+  EXPECT_NE(o.validate().find("haze_strength"), std::string::npos);
+  o.haze_strength = 0.45;
+  o.haze_probability = -0.1;
+  EXPECT_NE(o.validate().find("probabilities"), std::string::npos);
 }
 
 }  // namespace

@@ -34,6 +34,12 @@ struct AugmentOptions {
   /// posters. 0 (the default) leaves the random stream as it was, so runs without it repeat.
   double distractor_probability = 0;
   int max_distractors = 6;  ///< at most this many per image, 1..50
+  /// Per image: blend toward a bright, near-neutral airlight, most at the top row and not at
+  /// all at the bottom (add_haze). Far cones, which stand near the horizon, then lose contrast
+  /// and colour as they do on sunny or hazy onboard video (the public set's far orange cones
+  /// are pale pink); near ones keep theirs. 0 (the default) leaves the random stream as it was.
+  double haze_probability = 0;
+  double haze_strength = 0.45;  ///< largest blend weight, at the top row, in [0, 1)
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
   double min_visible_fraction = 0.4;
   double min_box_height_px = 2.5;
@@ -59,6 +65,12 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
 /// true.
 void add_distractors(cv::Mat& image, const std::vector<io::YoloBox>& boxes,
                      const AugmentOptions& options, core::Rng& rng);
+
+/// Blends `image` (BGR 8-bit) toward one bright airlight grey (150..240, each channel within
+/// +-6 of it), with weight w(y) = s * (1 - y / rows) for a strength s drawn from
+/// [0.4, 1] * options.haze_strength: the farther up a row (the farther away, on a road seen
+/// from a car), the more of its contrast and saturation go. Boxes stay true (nothing moves).
+void add_haze(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
 /// saturation, value, blur, noise and JPEG as `options` say (geometry and occlusion are not
