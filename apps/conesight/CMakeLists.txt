@@ -133,6 +133,12 @@ if(CONESIGHT_ENABLE_TESTS)
   set_tests_properties(cli.eval.detector.bad_near_pass PROPERTIES DEPENDS cli.train.detector
     FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
     PASS_REGULAR_EXPRESSION "near_pass_scale: must be 0 \\(off\\) or in \\(0, 1\\)")
+  add_test(NAME cli.eval.detector.bad_mask COMMAND conesight eval detector
+    --model ${smoke}/train/model.pt --data ${smoke}/yolo --ignore-mask ${PROJECT_SOURCE_DIR}/README.md
+    --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.detector.bad_mask PROPERTIES DEPENDS cli.train.detector
+    FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke
+    PASS_REGULAR_EXPRESSION "--ignore-mask: .*README.md: not an image")
   add_test(NAME cli.dataset.prepare.bad_stretch COMMAND conesight dataset prepare
     --data ${smoke}/yolo --out ${smoke}/never_prepared --scale 1 --stretch-x -1)
   set_tests_properties(cli.dataset.prepare.bad_stretch PROPERTIES FIXTURES_REQUIRED cli_recording

@@ -20,6 +20,8 @@ struct EvalDetectorFlags {
   std::optional<double> threshold, nms, box_fusion, near_pass, near_pass_min_height;
   std::optional<int> near_pass_min_image_height;
   std::vector<double> input_scale;
+  std::string ignore_mask;
+  double ignore_mask_covered = 0.5;
 };
 
 void run_eval_detector(const EvalDetectorFlags& f) {
@@ -30,6 +32,12 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   }
   if (std::string err = input.validate(); !err.empty()) {
     throw UserError("eval detector: --input-scale: " + err);
+  }
+  input.ignore_mask_options.max_covered_fraction = f.ignore_mask_covered;
+  if (!f.ignore_mask.empty()) {
+    auto mask = detect::ImageMask::load(f.ignore_mask);
+    if (!mask) throw UserError("eval detector: --ignore-mask: " + mask.error().message);
+    input.ignore_mask = std::move(mask).value();
   }
   detect::DetectorOptions dopt;
   // The detector keeps nearly everything, so the PR curve and mAP are complete; precision and
@@ -77,6 +85,12 @@ void run_eval_detector(const EvalDetectorFlags& f) {
               << " on nothing labelled, " << fp.poorly_placed << " poorly placed on a cone, "
               << fp.wrong_class << " in the wrong colour, " << fp.duplicate << " duplicates\n";
   }
+  if (input.ignore_mask) {
+    std::cerr << "  ignore mask " << f.ignore_mask << " (" << std::setprecision(1)
+              << 100 * input.ignore_mask->masked_fraction() << std::setprecision(3)
+              << " % of the image): " << r.masked_truth << " truth boxes and "
+              << r.masked_detections << " detections (any score) left out\n";
+  }
   if (f.ignore_overlapped > 0) {
     std::cerr << "  " << m.ignored_overlapped
               << " boxes overlapped by a nearer cone at IoU >= " << std::defaultfloat
@@ -122,6 +136,12 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["near_pass_scale"] = dopt.near_pass_scale;
   j["near_pass_min_height_px"] = dopt.near_pass_min_height_px;
   j["near_pass_min_image_height_px"] = dopt.near_pass_min_image_height_px;
+  if (input.ignore_mask) {
+    j["ignore_mask"] = f.ignore_mask;
+    j["ignore_mask_max_covered"] = f.ignore_mask_covered;
+    j["masked_truth"] = r.masked_truth;
+    j["masked_detections"] = r.masked_detections;
+  }
   j["images"] = r.images;
   j["skipped_images"] = r.skipped;
   j["data"] = f.data;
@@ -177,6 +197,14 @@ void add_eval_detector_command(CLI::App& ev) {
                 "back and scored against the labels as stored. For a set exported stretched, "
                 "e.g. bgracing's 16:9 frames squeezed to 640x640: --input-scale 1.78 1")
       ->expected(1, 2);
+  c->add_option("--ignore-mask", f->ignore_mask,
+                "PNG in the images' pixels (any resolution of their aspect ratio), white where "
+                "no cone can be (the car's body, a burnt-in overlay): detections and truth "
+                "boxes it covers are left out on both sides, as with --min-height");
+  c->add_option("--ignore-mask-covered", f->ignore_mask_covered,
+                "Share of a box's area the mask must cover for the box to be left out "
+                "(default 0.5)")
+      ->check(CLI::Range(0.01, 1.0));
   c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
   c->add_option("--box-fusion", f->box_fusion,

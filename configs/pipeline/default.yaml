@@ -26,6 +26,13 @@ detect:
   near_pass_scale: 0.5
   near_pass_min_height_px: 48
   near_pass_min_image_height_px: 480
+  # Ignore masks: PNGs, white where no cone can be (the car's own nose, wheels or mirrors in
+  # view), black elsewhere; the mono one in the raw mono image's pixels, the stereo one in the
+  # rectified left image's (any resolution of the same shape). Boxes a mask covers by
+  # ignore_mask_max_covered or more go before the 3D stages. "" = none.
+  mono_ignore_mask: ""
+  stereo_ignore_mask: ""
+  ignore_mask_max_covered: 0.5
 mono:
   enabled: true
   keypoint_model: models/keypoints/keypoints.pt

@@ -278,6 +278,7 @@ std::string DetectorInputOptions::validate() const {
       return std::string(name) + " must lie in (0, 8], got " + std::to_string(v);
     }
   }
+  if (std::string why = ignore_mask_options.validate(); !why.empty()) return "ignore mask: " + why;
   return {};
 }
 
@@ -323,7 +324,30 @@ DetectorEvalReport evaluate_detector(
         continue;
       }
       std::vector<TruthBox> truth;
-      for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
+      if (input.ignore_mask) {
+        const cv::Size size = s->image.size();
+        int removed = 0;
+        auto kept =
+            input.ignore_mask->keep_unmasked(*dets, size, input.ignore_mask_options, &removed);
+        if (!kept) {
+          log("skipping " + (d.root / s->image_path).string() + ": " + kept.error().message);
+          ++r.skipped;
+          continue;
+        }
+        dets = std::move(kept).value();
+        r.masked_detections += removed;
+        for (const auto& b : s->boxes) {
+          // The same aspect ratio was checked on the detections just now.
+          if (*input.ignore_mask->covered_fraction(b.box, size) >=
+              input.ignore_mask_options.max_covered_fraction) {
+            ++r.masked_truth;
+          } else {
+            truth.push_back({b.cone_class, b.box});
+          }
+        }
+      } else {
+        for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
+      }
       ev.add_image(*dets, truth);
       if (draw) draw(*s, *dets);
       ++r.images;

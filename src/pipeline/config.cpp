@@ -35,6 +35,9 @@ void for_each_field(Options& o, Visitor&& f) {
   f("preprocess.crop_row_multiple", o.preprocess.crop_row_multiple);
   f("detect.model", o.detect.model);
   f("detect.batch", o.detect.batch);
+  f("detect.mono_ignore_mask", o.detect.mono_ignore_mask);
+  f("detect.stereo_ignore_mask", o.detect.stereo_ignore_mask);
+  f("detect.ignore_mask_max_covered", o.detect.ignore_mask_max_covered);
   f("detect.score_threshold", o.detect.detector.score_threshold);
   f("detect.nms_iou_threshold", o.detect.detector.nms_iou_threshold);
   f("detect.class_agnostic_nms", o.detect.detector.class_agnostic_nms);
@@ -247,6 +250,8 @@ std::string PreprocessOptions::validate() const {
 
 std::string DetectOptions::validate() const {
   if (model.empty()) return "detect.model: must name a model file";
+  if (!(ignore_mask_max_covered > 0 && ignore_mask_max_covered <= 1))
+    return "detect.ignore_mask_max_covered: must be in (0, 1]";
   const std::string why = detector.validate();
   if (!why.empty()) return key_of(why).empty() ? "detect: " + why : "detect." + why;
   return "";

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "conesight/detect/detector.h"
+#include "conesight/detect/image_mask.h"
 #include "conesight/mono/pnp.h"
 #include "conesight/stereo/cone_cluster.h"
 #include "conesight/stereo/disparity.h"
@@ -74,6 +75,7 @@ struct Pipeline::Impl {
   std::unique_ptr<mono::GroundFitter> ground;
   std::unique_ptr<mono::GroundTracker> ground_tracker;
   DetectorView mono_view, stereo_view;
+  std::optional<detect::ImageMask> mono_mask, stereo_mask;  // detect.*_ignore_mask
 
   std::unique_ptr<stereo::StereoRectifier> rectifier;
   std::unique_ptr<stereo::DisparityEstimator> sgm;
@@ -263,6 +265,28 @@ Pipeline::Pipeline(const core::Rig& rig, const PipelineOptions& options, Pipelin
     m.notes.push_back("detector: " + path.string() + " (" + m.detector->backend() + ")");
   }
   m.plan_views();
+  // Masks load now and are checked against their cameras' images, so that a wrong one fails
+  // here, naming its key, and not on every frame.
+  auto load_mask = [&](const std::string& file, const char* key, bool on, cv::Size image) {
+    std::optional<detect::ImageMask> out;
+    if (file.empty() || !on) return out;
+    auto mask = detect::ImageMask::load(resolve_model_path(file).string());
+    if (!mask) throw core::ConfigError("pipeline", key, mask.error().message);
+    if (auto f = mask->covered_fraction({0, 0, 1, 1}, image); !f)
+      throw core::ConfigError("pipeline", key, f.error().message);
+    m.notes.push_back(std::string(key) + ": " + mask->name() + " (" +
+                      std::to_string(static_cast<int>(std::lround(100 * mask->masked_fraction()))) +
+                      " % of the image)");
+    out = std::move(mask).value();
+    return out;
+  };
+  m.mono_mask = load_mask(options.detect.mono_ignore_mask, "detect.mono_ignore_mask", m.mono_on,
+                          {m.mono_camera.width(), m.mono_camera.height()});
+  if (m.stereo_on) {
+    const core::CameraModel& c = m.rectifier->rectified_camera();
+    m.stereo_mask = load_mask(options.detect.stereo_ignore_mask, "detect.stereo_ignore_mask", true,
+                              {c.width(), c.height()});
+  }
 }
 
 Pipeline::~Pipeline() = default;
@@ -381,10 +405,40 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
     }
     return dets[slot].value();
   };
+  // Boxes on the car's own body (detect.*_ignore_mask) go before the 3D stages; the masks'
+  // shapes were checked at load time.
+  int stereo_masked = 0;
+  auto unmasked = [&](std::vector<detect::Detection> found,
+                      const std::optional<detect::ImageMask>& mask, const DetectorView& view,
+                      cv::Size source, int& removed) {
+    removed = 0;
+    if (!mask || found.empty()) return found;
+    std::vector<detect::Detection> kept;
+    for (const detect::Detection& d : found) {
+      auto f = mask->covered_fraction(view.to_source(d.box), source);
+      if (f.ok() && *f >= m.options.detect.ignore_mask_max_covered) {
+        ++removed;
+      } else {
+        kept.push_back(d);
+      }
+    }
+    return kept;
+  };
   std::vector<detect::Detection> stereo_dets = detections_of(stereo_slot, "stereo");
   r.stereo_detections = static_cast<int>(stereo_dets.size());
-  const std::vector<detect::Detection> mono_dets = detections_of(mono_slot, "mono");
+  if (m.stereo_mask) {
+    const core::CameraModel& c = m.rectifier->rectified_camera();
+    stereo_dets = unmasked(std::move(stereo_dets), m.stereo_mask, m.stereo_view,
+                           {c.width(), c.height()}, stereo_masked);
+  }
+  std::vector<detect::Detection> mono_dets = detections_of(mono_slot, "mono");
   r.mono_detections = static_cast<int>(mono_dets.size());
+  if (m.mono_mask) {
+    int masked = 0;
+    mono_dets = unmasked(std::move(mono_dets), m.mono_mask, m.mono_view,
+                         {m.mono_camera.width(), m.mono_camera.height()}, masked);
+    if (masked > 0) r.mono_rejected["masked"] += masked;
+  }
   // Without mono cones there is no ground fit to lean on the road's tilt.
   stereo_work.set_value({std::move(stereo_dets), mono_image != nullptr && !mono_dets.empty()});
 
@@ -399,6 +453,7 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
       StereoOutput s = stereo_task.get();
       r.stereo = std::move(s.cones);
       r.stereo_rejected = std::move(s.rejected);
+      if (stereo_masked > 0) r.stereo_rejected["masked"] += stereo_masked;
       r.timing.disparity = s.disparity_ms;
       r.timing.cluster = s.cluster_ms;
       r.timing.ground = s.road_ms;

@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -799,6 +800,80 @@ TEST(Pipeline, TheStereoPairsTiltsGoIntoTheGroundFitWhereTheConesAgree) {
   }
   EXPECT_GT(road, 0);
   EXPECT_GT(feet, 0);
+}
+
+TEST(Pipeline, IgnoreMasksDropTheBoxesTheyCoverBeforeThe3DStages) {
+  const sim::SimulatorOptions so = four_frames(11);
+  sim::Simulator sim(core::default_rig(), so);
+  const core::Rig& rig = sim.rig();
+  OracleStages oracle{rig, {}, nullptr};
+  PipelineOptions o;
+  o.time.clock.min_samples = 2;
+  o.mono.stereo_cone_ground = false;
+  // Masks over the left half of each camera's image, drawn at half the mono resolution (the
+  // mask's own size need not be the image's, only its shape).
+  const std::string mono_mask = testing::scratch_file("mono_mask.png").string();
+  const std::string stereo_mask = testing::scratch_file("stereo_mask.png").string();
+  const core::CameraModel mono_cam = rig.camera(rig.mono).model();
+  const core::CameraModel left_cam = rig.camera(rig.stereo.left).model();
+  cv::Mat half(mono_cam.height() / 2, mono_cam.width() / 2, CV_8UC1, cv::Scalar(0));
+  half.colRange(0, half.cols / 2).setTo(255);
+  cv::imwrite(mono_mask, half);
+  cv::Mat left(left_cam.height(), left_cam.width(), CV_8UC1, cv::Scalar(0));
+  left.colRange(0, left.cols / 2).setTo(255);
+  cv::imwrite(stereo_mask, left);
+  o.detect.mono_ignore_mask = mono_mask;
+  o.detect.stereo_ignore_mask = stereo_mask;
+  Pipeline p(rig, o, oracle.make());
+  oracle.pipe = &p;
+  // What the masks should take: the oracle's boxes with at least half their area left of the
+  // middle column (box edges: the middle is at width / 2 - 0.5).
+  auto expected = [&](const std::string& cam, int width) {
+    int n = 0;
+    for (const auto& l : oracle.labels_of(cam)->cones) {
+      if (l.occlusion > 0.2 || l.truncation > 0 || !l.upright) continue;
+      const double left_part = std::clamp(width / 2.0 - 0.5 - l.box.x_min, 0.0, l.box.width());
+      n += left_part >= 0.5 * l.box.width();
+    }
+    return n;
+  };
+  int mono_masked = 0, stereo_masked = 0;
+  for (int i = 0; i < so.frames; ++i) {
+    oracle.current = io::frame_record_from_sim(sim.frame(i), rig);
+    const auto r = p.process(oracle.current);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const auto count = [](const std::map<std::string, int>& m) {
+      const auto it = m.find("masked");
+      return it == m.end() ? 0 : it->second;
+    };
+    if (r->mono_detections > 0) {
+      EXPECT_EQ(count(r->mono_rejected), expected(rig.mono, mono_cam.width())) << "frame " << i;
+      mono_masked += count(r->mono_rejected);
+    }
+    EXPECT_EQ(count(r->stereo_rejected), expected(rig.stereo.left, left_cam.width()))
+        << "frame " << i;
+    stereo_masked += count(r->stereo_rejected);
+    // Nothing measured stands where the masks are: every cone left is right of the middle.
+    for (const ConeMeasurement& c : r->stereo) {
+      const auto px = left_cam.project(rig.camera(rig.stereo.left).T_vehicle_camera.inverse() *
+                                       c.p_cone_in_vehicle);
+      ASSERT_TRUE(px.has_value());
+      EXPECT_GT((*px)(0), left_cam.width() / 2.0 - 15) << "frame " << i;
+    }
+  }
+  EXPECT_GT(mono_masked, 0);
+  EXPECT_GT(stereo_masked, 0);
+  // A mask of another shape than its camera's image fails at load time, naming its key.
+  cv::imwrite(mono_mask, cv::Mat(100, 100, CV_8UC1, cv::Scalar(255)));
+  try {
+    Pipeline bad(rig, o, oracle.make());
+    ADD_FAILURE() << "a square mask for a 1600x640 camera was accepted";
+  } catch (const core::ConfigError& e) {
+    EXPECT_EQ(e.key(), "detect.mono_ignore_mask");
+    EXPECT_NE(e.reason().find("aspect"), std::string::npos) << e.what();
+  }
+  o.detect.mono_ignore_mask = "/nonexistent/mask.png";
+  EXPECT_THROW(Pipeline(rig, o, oracle.make()), core::ConfigError);
 }
 
 TEST(Pipeline, WithoutAKeypointModelTheMonoPipelineIsOffAndSaysSo) {

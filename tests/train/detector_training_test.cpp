@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -288,6 +289,37 @@ TEST(DetectorTraining, ATinyNetworkOverfitsAHandfulOfImages) {
   const double map_as_stored = score(r.model, squeezed).map50;
   EXPECT_GT(map_back, 0.8);
   EXPECT_GT(map_back, map_as_stored + 0.2) << "as stored: " << map_as_stored;
+  // An ignore mask over the left half: the cones there leave the score on both sides (the
+  // rest are still found), and a mask of another shape than the images skips each image.
+  cv::Mat left_half(64, 128, CV_8UC1, cv::Scalar(0));
+  left_half.colRange(0, 64).setTo(255);  // pixels 0..63: box edges -0.5..63.5
+  eval::DetectorInputOptions masked;
+  masked.ignore_mask.emplace(left_half);
+  const auto with_mask =
+      eval::evaluate_detector(det, {io::open_yolo_dataset(data)}, {}, quiet, nullptr, masked);
+  int left_cones = 0, all_cones = 0;
+  const io::YoloDataset set = io::open_yolo_dataset(data);
+  for (std::size_t i = 0; i < set.images.size(); ++i) {
+    const auto sample = io::load_yolo_sample(set, i);
+    ASSERT_TRUE(sample.ok()) << sample.error().message;
+    for (const auto& b : sample->boxes) {
+      ++all_cones;
+      const double left = std::clamp((63.5 - b.box.x_min) / b.box.width(), 0.0, 1.0);
+      ASSERT_TRUE(left < 0.4 || left > 0.6) << "a box near the middle: pick another seed";
+      left_cones += left > 0.5;
+    }
+  }
+  ASSERT_GT(left_cones, 0);
+  ASSERT_LT(left_cones, all_cones);
+  EXPECT_EQ(with_mask.masked_truth, left_cones);
+  EXPECT_GE(with_mask.masked_detections, left_cones);
+  EXPECT_GT(with_mask.metrics.map50, 0.9);
+  eval::DetectorInputOptions square;
+  square.ignore_mask.emplace(cv::Mat(64, 64, CV_8UC1, cv::Scalar(255)));
+  const auto skipped =
+      eval::evaluate_detector(det, {io::open_yolo_dataset(data)}, {}, quiet, nullptr, square);
+  EXPECT_EQ(skipped.images, 0);
+  EXPECT_EQ(skipped.skipped, 4);
   eval::DetectorInputOptions bad;
   bad.scale_y = 0;
   EXPECT_THROW(

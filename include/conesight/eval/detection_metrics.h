@@ -7,6 +7,7 @@
 #include <array>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "conesight/core/labels.h"
 #include "conesight/detect/boxes.h"
 #include "conesight/detect/detector.h"
+#include "conesight/detect/image_mask.h"
 #include "conesight/eval/plot.h"
 #include "conesight/io/yolo_dataset.h"
 
@@ -143,15 +145,23 @@ struct DetectorInputOptions {
   /// For a set exported stretched (e.g. 16:9 frames squeezed to 640x640: x 1.78, y 1) this
   /// shows the detector its cones at their true shape. 1, 1 = as stored.
   double scale_x = 1, scale_y = 1;
-  /// Empty when valid, else what is wrong (factors must lie in (0, 8]).
+  /// When set, detections and truth boxes the mask covers (ignore_mask_options) are left out
+  /// of the score on both sides, as boxes below min_height_px are: the car's own body or a
+  /// burnt-in overlay, where a camera's frames hold no cone to find (detect::ImageMask). The
+  /// mask is in the pixels of the images as stored, any resolution of their aspect ratio.
+  std::optional<detect::ImageMask> ignore_mask;
+  detect::ImageMaskOptions ignore_mask_options;
+  /// Empty when valid, else what is wrong (factors must lie in (0, 8]; the mask's options).
   std::string validate() const;
 };
 
 /// What evaluate_detector() ran over.
 struct DetectorEvalReport {
   DetectionMetrics metrics;
-  int images = 0;   ///< images scored
-  int skipped = 0;  ///< images that could not be read or run (named through `log`)
+  int images = 0;             ///< images scored
+  int skipped = 0;            ///< images that could not be read or run (named through `log`)
+  int masked_truth = 0;       ///< truth boxes left out under DetectorInputOptions::ignore_mask
+  int masked_detections = 0;  ///< detections left out so, at any score
   double seconds = 0;
 };
 

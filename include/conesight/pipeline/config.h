@@ -55,6 +55,14 @@ struct DetectOptions {
   /// Run the mono and stereo detector inputs as one batch (they have the same size after
   /// binning and cropping); otherwise one call each.
   bool batch = true;
+  /// Ignore masks (detect::ImageMask): PNG files, white where no cone can be (the car's own
+  /// nose, wheels or mirrors in view), black elsewhere; detections whose boxes a mask covers by
+  /// at least `ignore_mask_max_covered` go before the 3D stages. The mono mask is in the pixels
+  /// of the mono camera's raw image, the stereo mask in those of the rectified left image (any
+  /// resolution of the same aspect ratio). Empty = none. A relative path is looked up as
+  /// `model` is. A missing, unreadable, blank or wrongly shaped mask fails at load time.
+  std::string mono_ignore_mask, stereo_ignore_mask;
+  double ignore_mask_max_covered = 0.5;  ///< share of a box's area, (0, 1]
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
