@@ -99,9 +99,11 @@ struct FrameResult {
   /// Why mono boxes gave no cone: "small" (below min_box_height_px), "keypoints" (keypoint
   /// stage failed), "pnp" (no pose), "reprojection" (above max_reprojection_px),
   /// "implausible" (tilted or below ground), "range" (beyond outside_stereo_max_range_m),
-  /// "stereo_view" (beyond max_range_m where the stereo camera sees).
+  /// "stereo_view" (beyond max_range_m where the stereo camera sees), "masked" (on
+  /// detect.mono_ignore_mask).
   std::map<std::string, int> mono_rejected;
-  /// Why stereo boxes gave no cone: "small", "cluster" (clustering failed), "range".
+  /// Why stereo boxes gave no cone: "small", "cluster" (clustering failed), "range", "masked"
+  /// (on detect.stereo_ignore_mask).
   std::map<std::string, int> stereo_rejected;
   std::vector<std::string> warnings;  ///< per-frame problems (a stage that failed)
   StageTiming timing;
