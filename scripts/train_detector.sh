@@ -192,6 +192,11 @@ if [[ " $stages " == *" finetune "* ]]; then
     "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
       --input-scale 1.78 1 --near-pass 0 \
       --json "$work/eval_holdout_autox6_${m%%:*}_without_near_pass.json"
+    # With an ignore mask over the car's body and the lap overlay (configs/masks/): what the
+    # pipeline's detect.mono_ignore_mask would leave (docs/detector.md, "on the car itself").
+    "$cs" eval detector --model "${m#*:}" --data "$work/real/autox6" --min-height 8 \
+      --input-scale 1.78 1 --ignore-mask "$root/configs/masks/bgracing_autox6.png" \
+      --json "$work/eval_holdout_autox6_${m%%:*}_masked.json"
   done
 fi
 
