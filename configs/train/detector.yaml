@@ -49,4 +49,3 @@ augment:
   max_distractors: 6         # ... 1 to this many per image (the recipe's stage 3: 0.25)
   haze_probability: 0        # blend toward a bright airlight, most at the top row (far cones)
   haze_strength: 0.45        # ... with at most this weight
-  car_body_probability: 0    # draw a car's own nose, wheels, buttons rising from the bottom edge

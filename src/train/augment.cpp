@@ -15,7 +15,7 @@ std::string AugmentOptions::validate() const {
   auto prob = [](double p) { return p >= 0 && p <= 1; };
   if (!prob(flip_probability) || !prob(blur_probability) || !prob(noise_probability) ||
       !prob(jpeg_probability) || !prob(occlusion_probability) || !prob(distractor_probability) ||
-      !prob(haze_probability) || !prob(car_body_probability)) {
+      !prob(haze_probability)) {
     return "probabilities must be in 0..1";
   }
   if (!(hue_shift_deg >= 0 && hue_shift_deg <= 20)) {
@@ -206,122 +206,6 @@ void draw_distractor(cv::Mat& layer, cv::Mat& mask, core::Rng& rng) {
 
 }  // namespace
 
-namespace {
-
-// Clears `mask` on every box grown by 2 px: the cones stay as labelled.
-void keep_boxes_clear(cv::Mat& mask, const std::vector<io::YoloBox>& boxes) {
-  for (const auto& b : boxes) {
-    const cv::Rect r = cv::Rect(cv::Point(static_cast<int>(std::floor(b.box.x_min)) - 2,
-                                          static_cast<int>(std::floor(b.box.y_min)) - 2),
-                                cv::Point(static_cast<int>(std::ceil(b.box.x_max)) + 3,
-                                          static_cast<int>(std::ceil(b.box.y_max)) + 3)) &
-                       cv::Rect(0, 0, mask.cols, mask.rows);
-    if (r.area() > 0) mask(r).setTo(0);
-  }
-}
-
-}  // namespace
-
-void add_car_body(cv::Mat& img, const std::vector<io::YoloBox>& boxes, core::Rng& rng) {
-  if (img.empty()) return;
-  const int w = img.cols, h = img.rows;
-  cv::Mat layer(img.size(), CV_8UC3, cv::Scalar::all(0));
-  cv::Mat mask(img.size(), CV_8UC1, cv::Scalar(0));
-  auto both = [&](auto&& draw, const cv::Scalar& colour) {
-    draw(layer, colour);
-    draw(mask, cv::Scalar(255));
-  };
-  auto grey = [&](double lo, double hi) {
-    const double g = rng.uniform(lo, hi);
-    return cv::Scalar(g + rng.uniform(-8, 8), g + rng.uniform(-8, 8), g + rng.uniform(-8, 8));
-  };
-  // Most cars are dark carbon or black, some painted.
-  const cv::Scalar paint = rng.bernoulli(0.6) ? grey(15, 70) : distractor_colour(rng);
-  const double cx = w * rng.uniform(0.35, 0.65), top = h * (1 - rng.uniform(0.25, 0.6));
-  const double top_half = w * rng.uniform(0.03, 0.1), bottom_half = w * rng.uniform(0.15, 0.4);
-  // The wheels first, so that the nose covers their inner edge.
-  if (rng.bernoulli(0.7)) {
-    const double wheel_w = w * rng.uniform(0.06, 0.12), wheel_h = h * rng.uniform(0.25, 0.5);
-    const double spread = bottom_half * rng.uniform(0.9, 1.3) + 0.3 * wheel_w;
-    const cv::Scalar rubber = grey(8, 40);
-    for (const double side : {-1.0, 1.0}) {
-      const cv::RotatedRect tyre(
-          cv::Point2f(static_cast<float>(cx + side * spread),
-                      static_cast<float>(h - wheel_h * 0.35)),
-          cv::Size2f(static_cast<float>(wheel_w), static_cast<float>(wheel_h)),
-          static_cast<float>(side * rng.uniform(0, 8)));
-      both([&](cv::Mat& m,
-               const cv::Scalar& c) { cv::ellipse(m, tyre, c, cv::FILLED, cv::LINE_AA); },
-           rubber);
-    }
-  }
-  // The nose: a tapering polygon, its sides bulged by a corner each.
-  const int bulge_y = static_cast<int>(top + (h - top) * rng.uniform(0.3, 0.7));
-  const double bulge = rng.uniform(0.5, 0.9);
-  const std::vector<cv::Point> nose = {
-      {static_cast<int>(cx - bottom_half), h},
-      {static_cast<int>(cx - top_half - (bottom_half - top_half) * bulge), bulge_y},
-      {static_cast<int>(cx - top_half), static_cast<int>(top)},
-      {static_cast<int>(cx + top_half), static_cast<int>(top)},
-      {static_cast<int>(cx + top_half + (bottom_half - top_half) * bulge), bulge_y},
-      {static_cast<int>(cx + bottom_half), h}};
-  both(
-      [&](cv::Mat& m, const cv::Scalar& c) {
-        cv::fillPoly(m, std::vector<std::vector<cv::Point>>{nose}, c, cv::LINE_AA);
-      },
-      paint);
-  // A steering wheel, buttons, a display, stickers: on the body.
-  auto on_body = [&] {
-    const double y = rng.uniform(top + 0.1 * (h - top), h - 2.0);
-    const double half = top_half + (bottom_half - top_half) * (y - top) / (h - top);
-    return cv::Point(static_cast<int>(cx + rng.uniform(-0.8, 0.8) * half), static_cast<int>(y));
-  };
-  if (rng.bernoulli(0.4)) {
-    const cv::Size axes(static_cast<int>(bottom_half * rng.uniform(0.25, 0.45)),
-                        static_cast<int>((h - top) * rng.uniform(0.15, 0.3)));
-    const int thickness = std::max(2, axes.width / 6);
-    both(
-        [&](cv::Mat& m, const cv::Scalar& c) {
-          cv::ellipse(m, on_body(), axes, 0, 0, 360, c, thickness, cv::LINE_AA);
-        },
-        grey(10, 50));
-  }
-  const int details = rng.uniform_int(2, 8);
-  for (int i = 0; i < details; ++i) {
-    const cv::Point p = on_body();
-    const double size = (h - top) * rng.uniform(0.03, 0.15);
-    const cv::Scalar colour = distractor_colour(rng);
-    switch (rng.uniform_int(0, 2)) {
-      case 0:  // a button or a light
-        both(
-            [&](cv::Mat& m, const cv::Scalar& c) {
-              cv::circle(m, p, std::max(1, static_cast<int>(size / 2)), c, cv::FILLED, cv::LINE_AA);
-            },
-            colour);
-        break;
-      case 1: {  // a display or a switch panel
-        const cv::Rect r(p.x, p.y, std::max(2, static_cast<int>(size * rng.uniform(1, 2.5))),
-                         std::max(2, static_cast<int>(size)));
-        both([&](cv::Mat& m, const cv::Scalar& c) { cv::rectangle(m, r, c, cv::FILLED); }, colour);
-        break;
-      }
-      default: {  // a sponsor's sticker
-        std::string text;
-        for (int k = rng.uniform_int(2, 7); k > 0; --k)
-          text += static_cast<char>('A' + rng.uniform_int(0, 25));
-        const double scale = std::clamp(size / 25.0, 0.3, 1.5);
-        both(
-            [&](cv::Mat& m, const cv::Scalar& c) {
-              cv::putText(m, text, p, cv::FONT_HERSHEY_SIMPLEX, scale, c, 1, cv::LINE_AA);
-            },
-            colour);
-      }
-    }
-  }
-  keep_boxes_clear(mask, boxes);
-  layer.copyTo(img, mask);
-}
-
 void add_distractors(cv::Mat& img, const std::vector<io::YoloBox>& boxes, const AugmentOptions& o,
                      core::Rng& rng) {
   if (img.empty()) return;
@@ -330,7 +214,14 @@ void add_distractors(cv::Mat& img, const std::vector<io::YoloBox>& boxes, const 
   const int n = rng.uniform_int(1, o.max_distractors);
   for (int i = 0; i < n; ++i) draw_distractor(layer, mask, rng);
   // The cones stay as labelled: nothing is drawn on a box or within 2 px of it.
-  keep_boxes_clear(mask, boxes);
+  for (const auto& b : boxes) {
+    const cv::Rect r = cv::Rect(cv::Point(static_cast<int>(std::floor(b.box.x_min)) - 2,
+                                          static_cast<int>(std::floor(b.box.y_min)) - 2),
+                                cv::Point(static_cast<int>(std::ceil(b.box.x_max)) + 3,
+                                          static_cast<int>(std::ceil(b.box.y_max)) + 3)) &
+                       cv::Rect(0, 0, img.cols, img.rows);
+    if (r.area() > 0) mask(r).setTo(0);
+  }
   // See-through like an overlay or solid like a sign.
   const double alpha = rng.bernoulli(0.5) ? 1.0 : rng.uniform(0.5, 0.9);
   cv::Mat blended;
@@ -391,9 +282,6 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
     // No draw at all when off, so that runs without distractors repeat their random stream.
     if (o.distractor_probability > 0 && rng.bernoulli(o.distractor_probability)) {
       add_distractors(out.image, out.boxes, o, rng);
-    }
-    if (o.car_body_probability > 0 && rng.bernoulli(o.car_body_probability)) {
-      add_car_body(out.image, out.boxes, rng);
     }
     // In the scene, before the camera's colour, blur, noise and JPEG; no coin when off.
     if (o.haze_probability > 0 && rng.bernoulli(o.haze_probability)) add_haze(out.image, o, rng);

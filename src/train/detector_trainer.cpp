@@ -287,8 +287,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                         {"anchor_min_height_px", o.anchor_min_height_px},
                         {"augment", o.augment.enabled},
                         {"augment_distractor_probability", o.augment.distractor_probability},
-                        {"augment_haze_probability", o.augment.haze_probability},
-                        {"augment_car_body_probability", o.augment.car_body_probability}};
+                        {"augment_haze_probability", o.augment.haze_probability}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
     std::ofstream(o.out / "options.json") << j.dump(2);
@@ -537,8 +536,6 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           a.haze_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "haze_strength")
           a.haze_strength = yaml_scalar<double>(ak.second, f, full);
-        else if (k == "car_body_probability")
-          a.car_body_probability = yaml_scalar<double>(ak.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }

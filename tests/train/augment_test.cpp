@@ -1,7 +1,6 @@
 // Scope: train — the distractor augmentation: it draws on the image but never on a cone's box,
 // repeats with the seed, is off by default without changing the random stream, and its
-// options are validated; the haze: more at the top than at the bottom, hue kept, off by default;
-// the car body: from the bottom edge up, never on a cone's box.
+// options are validated; the haze: more at the top than at the bottom, hue kept, off by default.
 #include "conesight/train/augment.h"
 
 #include <gtest/gtest.h>
@@ -123,33 +122,6 @@ std::pair<double, double> saturation_and_contrast(const cv::Mat& img, const core
   const double hi = std::max({cone[0], cone[1], cone[2]}),
                lo = std::min({cone[0], cone[1], cone[2]});
   return {hi - lo, cv::norm(cone - road)};
-}
-
-TEST(CarBody, RisesFromTheBottomEdgeAndNeverCoversAConeBox) {
-  std::vector<io::YoloBox> boxes;
-  const cv::Mat original = scene(boxes);
-  const cv::Mat in_boxes = box_mask(original, boxes);
-  cv::Mat bottom(original.size(), CV_8UC1, cv::Scalar(0)), top = bottom.clone();
-  bottom.rowRange(300, 320).setTo(255);
-  top.rowRange(0, 120).setTo(255);
-  AugmentOptions o;
-  EXPECT_EQ(o.car_body_probability, 0);
-  for (std::uint64_t seed = 1; seed <= 30; ++seed) {
-    cv::Mat img = original.clone();
-    core::Rng rng(seed);
-    add_car_body(img, boxes, rng);
-    EXPECT_EQ(changed_pixels(img, original, in_boxes), 0) << "seed " << seed;
-    // The nose reaches the bottom rows over at least 30 % of the width and stops 25-60 % of the
-    // height up, so the top 120 rows (above 62 %) stay as they were.
-    EXPECT_GT(changed_pixels(img, original, bottom), 0.3 * 800 * 20 - 2 * 20 * 60)
-        << "seed " << seed;
-    EXPECT_EQ(changed_pixels(img, original, top), 0) << "seed " << seed;
-    if (seed == 1 && std::getenv("CONESIGHT_TEST_DUMP")) {
-      cv::imwrite(std::string(std::getenv("CONESIGHT_TEST_DUMP")) + "/car_body.png", img);
-    }
-  }
-  o.car_body_probability = 2;
-  EXPECT_NE(o.validate().find("probabilities"), std::string::npos);
 }
 
 TEST(Haze, TakesContrastFromTheTopRowsAndKeepsTheBottomAndTheHue) {

@@ -40,10 +40,6 @@ struct AugmentOptions {
   /// are pale pink); near ones keep theirs. 0 (the default) leaves the random stream as it was.
   double haze_probability = 0;
   double haze_strength = 0.45;  ///< largest blend weight, at the top row, in [0, 1)
-  /// Per image: draw a car's own body rising from the bottom edge (add_car_body): a nose,
-  /// wheels, a steering wheel, buttons and stickers, as an onboard camera that sees its car
-  /// does. 0 (the default) leaves the random stream as it was.
-  double car_body_probability = 0;
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
   double min_visible_fraction = 0.4;
   double min_box_height_px = 2.5;
@@ -75,12 +71,6 @@ void add_distractors(cv::Mat& image, const std::vector<io::YoloBox>& boxes,
 /// [0.4, 1] * options.haze_strength: the farther up a row (the farther away, on a road seen
 /// from a car), the more of its contrast and saturation go. Boxes stay true (nothing moves).
 void add_haze(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
-
-/// Draws a car's own body on `image` (BGR 8-bit), rising from the bottom edge: a tapering nose
-/// 25-60 % of the height tall, often two black wheels beside it and a steering wheel on it,
-/// with a few buttons, a display and stickers in any colour, the cones' included. As
-/// add_distractors, no pixel of a box in `boxes`, grown by 2 px, is touched.
-void add_car_body(cv::Mat& image, const std::vector<io::YoloBox>& boxes, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
 /// saturation, value, blur, noise and JPEG as `options` say (geometry and occlusion are not
