@@ -78,12 +78,12 @@ core::Result<double> ImageMask::covered_fraction(const core::Box& box, cv::Size 
 
 core::Result<std::vector<Detection>> ImageMask::keep_unmasked(
     const std::vector<Detection>& detections, cv::Size image_size, const ImageMaskOptions& options,
-    int* removed) const {
+    int* removed, const std::function<core::Box(const core::Box&)>& to_image) const {
   std::vector<Detection> kept;
   kept.reserve(detections.size());
   int gone = 0;
   for (const Detection& d : detections) {
-    auto f = covered_fraction(d.box, image_size);
+    auto f = covered_fraction(to_image ? to_image(d.box) : d.box, image_size);
     if (!f) return f.error();
     if (*f >= options.max_covered_fraction) {
       ++gone;

@@ -413,16 +413,11 @@ core::Result<FrameResult> Pipeline::process(const io::FrameRecord& frame) {
                       cv::Size source, int& removed) {
     removed = 0;
     if (!mask || found.empty()) return found;
-    std::vector<detect::Detection> kept;
-    for (const detect::Detection& d : found) {
-      auto f = mask->covered_fraction(view.to_source(d.box), source);
-      if (f.ok() && *f >= m.options.detect.ignore_mask_max_covered) {
-        ++removed;
-      } else {
-        kept.push_back(d);
-      }
-    }
-    return kept;
+    detect::ImageMaskOptions mo;
+    mo.max_covered_fraction = m.options.detect.ignore_mask_max_covered;
+    auto kept = mask->keep_unmasked(found, source, mo, &removed,
+                                    [&](const core::Box& b) { return view.to_source(b); });
+    return kept ? std::move(kept).value() : found;
   };
   std::vector<detect::Detection> stereo_dets = detections_of(stereo_slot, "stereo");
   r.stereo_detections = static_cast<int>(stereo_dets.size());

@@ -5,6 +5,7 @@
 /// A camera fixed to the car sees those in the same pixels in every frame, so a team draws the
 /// mask once per camera and mount.
 
+#include <functional>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -44,11 +45,12 @@ class ImageMask {
 
   /// The detections of one image of `image_size` whose boxes the mask covers less than
   /// options.max_covered_fraction, in their order; `removed` (optional) counts the others.
-  /// Fails as covered_fraction() does.
-  core::Result<std::vector<Detection>> keep_unmasked(const std::vector<Detection>& detections,
-                                                     cv::Size image_size,
-                                                     const ImageMaskOptions& options,
-                                                     int* removed = nullptr) const;
+  /// `to_image` (optional) maps a detection's box into that image first (e.g. from a cropped,
+  /// binned detector view). Fails as covered_fraction() does.
+  core::Result<std::vector<Detection>> keep_unmasked(
+      const std::vector<Detection>& detections, cv::Size image_size,
+      const ImageMaskOptions& options, int* removed = nullptr,
+      const std::function<core::Box(const core::Box&)>& to_image = nullptr) const;
 
   cv::Size size() const { return {integral_.cols - 1, integral_.rows - 1}; }  ///< mask pixels
   const std::string& name() const { return name_; }  ///< file name, for messages
