@@ -53,6 +53,20 @@ if(CONESIGHT_ENABLE_TESTS)
     DEPENDS cli.simulate.traffic_cones RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION
     "rec_traffic: simulated with --traffic-cone-probability 0.5: its traffic cones' keypoint")
   set_tests_properties(cli.simulate.traffic_cones PROPERTIES RESOURCE_LOCK cli_smoke)
+  # Cones of other makers' shapes: detector data; keypoints and depth are refused.
+  add_test(NAME cli.simulate.cone_variety COMMAND conesight simulate --track skidpad --seed 3
+    --frames 1 --no-depth --cone-variety-probability 0.5 --out ${smoke}/rec_variety --force -q)
+  add_test(NAME cli.dataset.keypoints_refuses_cone_variety COMMAND conesight dataset export
+    --recording ${smoke}/rec_variety --format keypoints --out ${smoke}/never)
+  set_tests_properties(cli.dataset.keypoints_refuses_cone_variety PROPERTIES
+    DEPENDS cli.simulate.cone_variety RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION
+    "rec_variety: simulated with --cone-variety-probability 0.5: its cones of other makers")
+  add_test(NAME cli.eval.depth_refuses_cone_variety COMMAND conesight eval depth
+    --recording ${smoke}/rec_variety --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.depth_refuses_cone_variety PROPERTIES
+    DEPENDS cli.simulate.cone_variety RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION
+    "rec_variety: simulated with --cone-variety-probability 0.5, whose cones are not the rules")
+  set_tests_properties(cli.simulate.cone_variety PROPERTIES RESOURCE_LOCK cli_smoke)
   set_tests_properties(cli.simulate.deterministic cli.simulate.refuses_non_empty
     cli.dataset.yolo cli.dataset.keypoints cli.dataset.broken_recording PROPERTIES
     FIXTURES_REQUIRED cli_recording RESOURCE_LOCK cli_smoke)

@@ -80,6 +80,12 @@ void run_export(const ExportFlags& f) {
                       ": its traffic cones' keypoint labels do not match their bands; export "
                       "keypoints from a recording simulated without it");
     }
+    if (auto it = notes.find("cone_variety_probability");
+        it != notes.end() && std::atof(it->second.c_str()) > 0) {
+      throw UserError(f.recording + ": simulated with --cone-variety-probability " + it->second +
+                      ": its cones of other makers' shapes have the rule shape's keypoint "
+                      "labels; export keypoints from a recording simulated without it");
+    }
     s = io::export_keypoints(rec, f.out, o);
     std::cerr << "dataset export: " << s.images << " keypoint crops (" << s.skipped_objects
               << " cones left out by the filters) in " << f.out << "\n";

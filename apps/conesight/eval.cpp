@@ -1,6 +1,7 @@
 // `conesight eval depth`: accuracy of the 3D stage on a labelled recording.
 
 #include <chrono>
+#include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -71,6 +72,14 @@ void run_depth(const DepthFlags& f) {
   }
   const eval::DepthEvalOptions o = depth_options(f);
   const io::RecordingReader rec(f.recording);
+  if (auto it = rec.metadata().notes.find("cone_variety_probability");
+      it != rec.metadata().notes.end() && std::atof(it->second.c_str()) > 0) {
+    // Their shapes are not the PnP model's, and their keypoint labels are the rules' shape's.
+    throw UserError("eval depth: " + f.recording + ": simulated with --cone-variety-probability " +
+                    it->second +
+                    ", whose cones are not the rules' shape; measure depth on a "
+                    "recording simulated without it");
+  }
   const auto start = std::chrono::steady_clock::now();
   const auto report = eval::evaluate_depth_oracle(
       rec, o,

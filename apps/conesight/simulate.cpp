@@ -37,6 +37,7 @@ struct SimulateFlags {
   std::optional<double> start_speed;
   std::optional<double> knocked_probability;
   double traffic_cone_probability = 0.0;
+  double cone_variety_probability = 0.0;
   bool force = false;
   bool quiet = false;
   int png_compression = -1;
@@ -89,6 +90,7 @@ sim::SimulatorOptions simulator_options(const SimulateFlags& f) {
         std::min(o.world.lean_probability, 1.0 - o.world.knocked_probability);
   }
   o.world.traffic_cone_probability = f.traffic_cone_probability;
+  o.world.cone_variety_probability = f.cone_variety_probability;
   o.render_depth = !f.no_depth;
   if (std::string e = o.validate(); !e.empty()) throw UserError("simulate: " + e);
   return o;
@@ -184,6 +186,11 @@ void run_simulate(const SimulateFlags& flags) {
     share << options.world.traffic_cone_probability;
     meta.notes["traffic_cone_probability"] = share.str();
   }
+  if (options.world.cone_variety_probability > 0) {
+    std::ostringstream share;
+    share << options.world.cone_variety_probability;
+    meta.notes["cone_variety_probability"] = share.str();
+  }
   meta.notes["track_kind"] = sim::track_kind_name(options.track.kind);
   io::RecordingWriter writer(flags.out, simulator.rig(), meta, wopts);
   writer.write_track(io::track_map_from_sim(simulator.track(), &simulator.scene()));
@@ -273,6 +280,14 @@ void add_simulate_command(CLI::App& app) {
                   "rules' two thin ones, 0..1 (default 0). "
                   "For detector data: those cones' keypoint labels keep the rule bands' corners, "
                   "so do not train or score keypoints on such a recording")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--cone-variety-probability", flags->cone_variety_probability,
+                  "Fraction of all cones drawn as another maker's cone: a smaller plate (0.6-1 "
+                  "of the rules' side), a slimmer body (0.75-1), a shade from the rules' colour "
+                  "to the class's other common one (sky blue, lemon, red-orange) and, on 40 % of "
+                  "them, a dark top; height and colour class stay, 0..1 (default 0). For "
+                  "detector data: those cones' keypoint labels and the PnP model keep the rules' "
+                  "shape, so do not train or score keypoints or depth on such a recording")
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--png-compression", flags->png_compression,
                   "zlib level of the PNGs, 0..9, or -1 for the fast default")

@@ -115,6 +115,7 @@ struct ConeData {
   bool white_stripe = true;
   std::array<float, 4> stripe_lo{}, stripe_hi{};
   int n_stripes = 0;
+  float dark_from = 1e9f;  ///< height above which the body is dark (another maker's cone), m
   float dirt = 0, wear = 0;
   std::uint32_t seed = 0;
   D3 lo, hi;    ///< local bounding box
@@ -270,6 +271,20 @@ F3 cone_body_colour(core::ConeClass c) {
     case core::ConeClass::kOrange:
     case core::ConeClass::kLargeOrange:
       return {0.88f, 0.19f, 0.02f};
+  }
+  return {0.5f, 0.5f, 0.5f};
+}
+
+/// The class's other common shade, for cones not made to the rules (ConeInstance::shade).
+F3 cone_other_shade(core::ConeClass c) {
+  switch (c) {
+    case core::ConeClass::kBlue:
+      return {0.02f, 0.22f, 0.60f};  // sky blue
+    case core::ConeClass::kYellow:
+      return {0.85f, 0.68f, 0.02f};  // lemon
+    case core::ConeClass::kOrange:
+    case core::ConeClass::kLargeOrange:
+      return {0.80f, 0.08f, 0.02f};  // red-orange
   }
   return {0.5f, 0.5f, 0.5f};
 }
@@ -480,12 +495,15 @@ struct SceneData {
       c.cls = ci.cone_class;
       c.frame = make_frame(ci.T_world_cone);
       ConeShape& s = c.shape;
-      s.half_plate = g.base_width / 2;
+      // Another maker's cone may be slimmer, on a smaller plate; the plate never ends inside
+      // the body, so the bounding box below holds.
+      const double r_bottom = g.body_radius_bottom * ci.body_radius_scale;
+      s.half_plate = std::max(g.base_width / 2 * ci.plate_scale, r_bottom + 0.002);
       s.plate_top = g.base_thickness;
       s.z0 = g.base_thickness;
       s.z1 = g.top_height;
-      s.b = (g.body_radius_top - g.body_radius_bottom) / std::max(s.z1 - s.z0, 1e-6);
-      s.a = g.body_radius_bottom - s.b * s.z0;
+      s.b = (g.body_radius_top - r_bottom) / std::max(s.z1 - s.z0, 1e-6);
+      s.a = r_bottom - s.b * s.z0;
       s.r_top = g.body_radius_top;
       c.lo = {-s.half_plate, -s.half_plate, 0};
       c.hi = {s.half_plate, s.half_plate, s.z1};
@@ -499,7 +517,10 @@ struct SceneData {
       // Per-cone variation of the plastic (batches fade differently in the sun).
       core::Rng rng(core::Rng::derive(ci.appearance_seed, 0xc0e));
       const float j = fl(rng.uniform(0.9, 1.08));
-      c.body = cone_body_colour(ci.cone_class) * j;
+      c.body = lerp(cone_body_colour(ci.cone_class), cone_other_shade(ci.cone_class),
+                    fl(std::clamp(ci.shade, 0.0, 1.0))) *
+               j;
+      if (ci.dark_top > 0) c.dark_from = fl(g.height * (1 - std::clamp(ci.dark_top, 0.0, 1.0)));
       c.white_stripe = ci.cone_class != core::ConeClass::kYellow;
       c.stripe = c.white_stripe ? F3{0.85f, 0.85f, 0.84f} : F3{0.025f, 0.025f, 0.025f};
       const std::vector<core::Stripe>& bands = ci.bands.empty() ? g.stripes : ci.bands;
@@ -1026,6 +1047,10 @@ F3 shade_cone(const RenderCtx& cx, const Hit& h, D3 d_opt, double fp_base) {
     for (int k = 0; k < c.n_stripes; ++k)
       stripe_m = std::max(stripe_m, band(z, c.stripe_lo[k], c.stripe_hi[k], fp));
     alb = lerp(alb, c.stripe * (c.white_stripe ? 1.15f * (1.f - 0.3f * c.wear) : 1.f), stripe_m);
+  }
+  if (part == ConePart::kBody || part == ConePart::kCap) {
+    if (z > c.dark_from - fp)
+      alb = lerp(alb, F3{0.03f, 0.03f, 0.035f}, band(z, c.dark_from, 1e3f, fp));
   } else if (part == ConePart::kPlate) {
     alb = alb * 0.85f;
   }

@@ -23,7 +23,8 @@ enum Stream : std::uint64_t {
   kClutter = 12,
   kEnvironment = 13,
   kSensor = 14,
-  kTrafficBands = 15
+  kTrafficBands = 15,
+  kConeVariety = 16
 };
 
 double deg(double d) { return d * kPi / 180.0; }
@@ -267,6 +268,18 @@ void dress_cones(const Track& track, const WorldOptions& opt, std::uint64_t seed
         }
       }
     }
+    if (opt.cone_variety_probability > 0) {
+      Rng v(Rng::derive(look, kConeVariety));
+      const double pick = v.uniform();
+      const double plate = v.uniform(0.6, 1.0), body = v.uniform(0.75, 1.0);
+      const double shade = v.uniform(), top = v.uniform(), top_share = v.uniform(0.08, 0.2);
+      if (pick < opt.cone_variety_probability) {
+        c.plate_scale = plate;
+        c.body_radius_scale = body;
+        c.shade = shade;
+        c.dark_top = top < 0.4 ? top_share : 0.0;
+      }
+    }
     if (state < opt.knocked_probability) {
       // Knocked over by a car: pushed a little and lying on its side.
       p += knock_shift * Vec2(std::cos(dir), std::sin(dir));
@@ -457,6 +470,7 @@ std::string WorldOptions::validate() const {
   }
   if (bad(max_lean_deg, 2.0, 30.0)) return "max_lean_deg: must be in [2, 30] degrees";
   if (bad(traffic_cone_probability, 0.0, 1.0)) return "traffic_cone_probability: must be in [0, 1]";
+  if (bad(cone_variety_probability, 0.0, 1.0)) return "cone_variety_probability: must be in [0, 1]";
   return "";
 }
 

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -423,6 +424,50 @@ TEST(Renderer, ConesOwnBandsReplaceTheRuleBands) {
   EXPECT_GT(a[2], a[0] + 60) << a;
   EXPECT_LT(std::abs(b[2] - b[0]), 60) << b;
   EXPECT_GT(b[0], a[0] + 60) << a << " " << b;
+}
+
+TEST(Renderer, AnotherMakersConeIsSlimmerInItsShadeAndDarkTopped) {
+  // A blue cone at 4 m, its plate turned 0.3 rad: the rules' one and another maker's (plate
+  // 0.6 of the side, body 0.75 of the radius, sky blue, the top 15 % dark).
+  const double d = 4.0, yaw = 0.3;
+  Scene rule;
+  rule.cones.push_back(cone(30, core::ConeClass::kBlue, d, 0.0, yaw));
+  Scene other = rule;
+  ConeInstance& c = other.cones[0];
+  c.plate_scale = 0.6;
+  c.body_radius_scale = 0.75;
+  c.shade = 1.0;
+  c.dark_top = 0.15;
+  RenderRequest req = request(0.5);
+  req.sensor.read_noise_e = 0;
+  const RenderOutput a = Renderer(rule).render(req), b = Renderer(other).render(req);
+  const ConePixels *pa = find(a, 30), *pb = find(b, 30);
+  ASSERT_TRUE(pa && pb);
+  // The box is as wide as the plate's footprint across the line of sight, side x (cos + sin
+  // of its turn), at the plate's depth; the plate never ends inside the body.
+  const core::ConeGeometry& g = core::cone_geometry(core::ConeClass::kBlue);
+  const double across = std::cos(yaw) + std::sin(yaw);
+  const double half_other = std::max(0.6 * g.base_width / 2, 0.75 * g.body_radius_bottom + 0.002);
+  EXPECT_NEAR(pa->visible_box.width(), g.base_width * across * kF / d, 2.0);
+  EXPECT_NEAR(pb->visible_box.width(), 2 * half_other * across * kF / d, 2.0);
+  EXPECT_NEAR(pb->visible_box.height(), pa->visible_box.height(), 1.0);
+  // Below the band (120-200 mm) the sky blue is far greener and brighter than the rules'
+  // deep blue, and still blue (blue above green above red).
+  auto bgr_at = [&](const RenderOutput& out, double z) {
+    const core::Vec2 p = pixel_of(req, core::Vec3(d, 0.0, z));
+    const int x = static_cast<int>(std::lround(p.x())), y = static_cast<int>(std::lround(p.y()));
+    EXPECT_EQ(id_at(out, x, y), 30) << "z " << z;
+    return out.image.at<cv::Vec3b>(y, x);
+  };
+  const cv::Vec3b low_a = bgr_at(a, 0.08), low_b = bgr_at(b, 0.08);
+  EXPECT_GT(low_b[1], low_a[1] + 40) << low_a << " " << low_b;
+  EXPECT_GT(low_b[0], low_b[1]);
+  EXPECT_GT(low_b[1], low_b[2]);
+  // The top 15 % (above 276 mm) is dark on the other cone, blue on the rules' one.
+  const cv::Vec3b top_a = bgr_at(a, 0.30), top_b = bgr_at(b, 0.30);
+  EXPECT_LT(top_b[0], top_a[0] - 30) << top_a << " " << top_b;
+  EXPECT_LT(std::max({top_b[0], top_b[1], top_b[2]}) - std::min({top_b[0], top_b[1], top_b[2]}), 25)
+      << top_b;
 }
 
 TEST(Renderer, ConeCastsAShadowAwayFromTheSun) {

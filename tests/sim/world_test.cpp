@@ -75,6 +75,10 @@ TEST(WorldOptions, ValidateNamesTheKey) {
   o = {};
   o.traffic_cone_probability = 1.2;
   EXPECT_NE(o.validate().find("traffic_cone_probability"), std::string::npos);
+  o = {};
+  o.cone_variety_probability = -0.1;
+  EXPECT_NE(o.validate().find("cone_variety_probability"), std::string::npos);
+  o.traffic_cone_probability = 1.2;
   EXPECT_THROW(build_scene(track_of(TrackKind::kAutocross, 0), o, 0), std::invalid_argument);
 }
 
@@ -302,6 +306,54 @@ TEST(World, TrafficConesGetBroadBandsAndMoveNothingElse) {
       EXPECT_EQ(c.bands.size(), 2u);
     }
   }
+}
+
+TEST(World, ConeVarietyDrawsWithinItsRangesAndMovesNothingElse) {
+  const Track track = track_of(TrackKind::kAutocross, 8);
+  const Scene rule = build_scene(track, {}, 8);
+  WorldOptions o;
+  o.cone_variety_probability = 0.5;
+  const Scene half = build_scene(track, o, 8);
+  ASSERT_EQ(rule.cones.size(), half.cones.size());
+  int varied = 0, dark = 0;
+  for (std::size_t i = 0; i < rule.cones.size(); ++i) {
+    const ConeInstance &a = rule.cones[i], &b = half.cones[i];
+    SCOPED_TRACE("cone " + std::to_string(a.id));
+    // The rules' cone by default; the share draws from each cone's own look, so poses,
+    // looks and classes are those of the default world.
+    EXPECT_EQ(a.plate_scale, 1.0);
+    EXPECT_EQ(a.body_radius_scale, 1.0);
+    EXPECT_EQ(a.shade, 0.0);
+    EXPECT_EQ(a.dark_top, 0.0);
+    EXPECT_TRUE(a.T_world_cone.isApprox(b.T_world_cone, 0));
+    EXPECT_EQ(a.appearance_seed, b.appearance_seed);
+    EXPECT_EQ(a.cone_class, b.cone_class);
+    if (b.plate_scale == 1.0) {
+      EXPECT_EQ(b.body_radius_scale, 1.0);
+      EXPECT_EQ(b.shade, 0.0);
+      EXPECT_EQ(b.dark_top, 0.0);
+      continue;
+    }
+    ++varied;
+    EXPECT_GE(b.plate_scale, 0.6);
+    EXPECT_LT(b.plate_scale, 1.0);
+    EXPECT_GE(b.body_radius_scale, 0.75);
+    EXPECT_LE(b.body_radius_scale, 1.0);
+    EXPECT_GE(b.shade, 0.0);
+    EXPECT_LE(b.shade, 1.0);
+    if (b.dark_top > 0) {
+      ++dark;
+      EXPECT_GE(b.dark_top, 0.08);
+      EXPECT_LE(b.dark_top, 0.2);
+    }
+  }
+  // Half of the cones, and 40 % of those dark-topped, each within 4 binomial sigmas.
+  const int n = static_cast<int>(rule.cones.size());
+  ASSERT_GE(n, 100);
+  EXPECT_NEAR(varied, 0.5 * n, 4 * std::sqrt(0.25 * n));
+  EXPECT_NEAR(dark, 0.4 * varied, 4 * std::sqrt(0.24 * varied));
+  o.cone_variety_probability = 1.0;
+  for (const ConeInstance& c : build_scene(track, o, 8).cones) EXPECT_LT(c.plate_scale, 1.0);
 }
 
 TEST(Sensor, RandomisedWithinRangesAndDeterministic) {

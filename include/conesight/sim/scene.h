@@ -27,6 +27,12 @@ struct ConeInstance {
   /// bands (core::cone_geometry); empty: the rule bands. The keypoints stay the rule bands'
   /// (core::cone_keypoints), so a cone with its own bands is no keypoint ground truth.
   std::vector<core::Stripe> bands;
+  /// Another maker's cone (WorldOptions::cone_variety_probability); 1, 1, 0, 0: the rules'.
+  /// Like `bands`, a cone with a shape of its own is no keypoint ground truth.
+  double plate_scale = 1.0;        ///< side of the base plate over the rules' side
+  double body_radius_scale = 1.0;  ///< body radius at the plate over the rules' radius
+  double shade = 0.0;              ///< 0: the class's rule colour .. 1: its other common shade
+  double dark_top = 0.0;           ///< share of the height, from the top, drawn dark (0: none)
 };
 
 /// Shapes of non-cone objects.

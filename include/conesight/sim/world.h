@@ -30,6 +30,15 @@ struct WorldOptions {
   /// stay as they were. For detector data only: such cones' keypoint labels do not follow
   /// their bands.
   double traffic_cone_probability = 0.0;
+  /// Share of all cones drawn as another maker's cone instead of the rules' shape and shade
+  /// (real sets show slimmer cones with smaller plates, lighter blues, dark tips): the plate
+  /// 0.6-1 of the rules' side, the body's radius at the plate 0.75-1 of the rules', the body
+  /// colour up to all the way to the class's other common shade (blue: sky blue; yellow:
+  /// lemon; orange: red-orange), and on 40 % of them a dark top, 8-20 % of the height. The
+  /// height and the colour class stay. 0 (default) draws no number, so worlds stay as they
+  /// were. For detector data only: such cones' keypoint labels and the PnP model are the
+  /// rules' shape.
+  double cone_variety_probability = 0.0;
 
   std::string validate() const;
 };
