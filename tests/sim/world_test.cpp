@@ -5,9 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <set>
+#include <utility>
 
 namespace conesight::sim {
 namespace {
@@ -255,20 +257,32 @@ TEST(World, DeterministicInSeed) {
   EXPECT_FALSE(a.cones[0].T_world_cone.isApprox(c.cones[0].T_world_cone, 1e-12));
 }
 
+/// The default world of a track and seed, and the same world with `o`. A share of cones drawn
+/// otherwise (traffic cones, other makers') draws from each cone's own look, so every pose,
+/// look and class must stay the default's.
+std::pair<Scene, Scene> default_and(const Track& track, const WorldOptions& o, std::uint64_t seed) {
+  std::pair<Scene, Scene> s{build_scene(track, {}, seed), build_scene(track, o, seed)};
+  EXPECT_EQ(s.first.cones.size(), s.second.cones.size());
+  for (std::size_t i = 0; i < std::min(s.first.cones.size(), s.second.cones.size()); ++i) {
+    const ConeInstance &a = s.first.cones[i], &b = s.second.cones[i];
+    SCOPED_TRACE("cone " + std::to_string(a.id));
+    EXPECT_TRUE(a.T_world_cone.isApprox(b.T_world_cone, 0));
+    EXPECT_EQ(a.appearance_seed, b.appearance_seed);
+    EXPECT_EQ(a.cone_class, b.cone_class);
+  }
+  return s;
+}
+
 TEST(World, TrafficConesGetBroadBandsAndMoveNothingElse) {
   const Track track = track_of(TrackKind::kSkidpad, 5);
-  const Scene rule = build_scene(track, {}, 5);
   WorldOptions o;
   o.traffic_cone_probability = 0.5;
-  const Scene half = build_scene(track, o, 5);
+  const auto [rule, half] = default_and(track, o, 5);
   ASSERT_EQ(rule.cones.size(), half.cones.size());
   int orange = 0, traffic = 0;
   for (std::size_t i = 0; i < rule.cones.size(); ++i) {
     const ConeInstance &a = rule.cones[i], &b = half.cones[i];
     SCOPED_TRACE("cone " + std::to_string(a.id));
-    // The share draws from each cone's own look: poses and looks are those of the default.
-    EXPECT_TRUE(a.T_world_cone.isApprox(b.T_world_cone, 0));
-    EXPECT_EQ(a.appearance_seed, b.appearance_seed);
     EXPECT_TRUE(a.bands.empty());
     const bool is_orange = a.cone_class == core::ConeClass::kOrange || core::is_large(a.cone_class);
     if (!is_orange) {
@@ -310,24 +324,19 @@ TEST(World, TrafficConesGetBroadBandsAndMoveNothingElse) {
 
 TEST(World, ConeVarietyDrawsWithinItsRangesAndMovesNothingElse) {
   const Track track = track_of(TrackKind::kAutocross, 8);
-  const Scene rule = build_scene(track, {}, 8);
   WorldOptions o;
   o.cone_variety_probability = 0.5;
-  const Scene half = build_scene(track, o, 8);
+  const auto [rule, half] = default_and(track, o, 8);
   ASSERT_EQ(rule.cones.size(), half.cones.size());
   int varied = 0, dark = 0;
   for (std::size_t i = 0; i < rule.cones.size(); ++i) {
     const ConeInstance &a = rule.cones[i], &b = half.cones[i];
     SCOPED_TRACE("cone " + std::to_string(a.id));
-    // The rules' cone by default; the share draws from each cone's own look, so poses,
-    // looks and classes are those of the default world.
+    // The rules' cone by default.
     EXPECT_EQ(a.plate_scale, 1.0);
     EXPECT_EQ(a.body_radius_scale, 1.0);
     EXPECT_EQ(a.shade, 0.0);
     EXPECT_EQ(a.dark_top, 0.0);
-    EXPECT_TRUE(a.T_world_cone.isApprox(b.T_world_cone, 0));
-    EXPECT_EQ(a.appearance_seed, b.appearance_seed);
-    EXPECT_EQ(a.cone_class, b.cone_class);
     if (b.plate_scale == 1.0) {
       EXPECT_EQ(b.body_radius_scale, 1.0);
       EXPECT_EQ(b.shade, 0.0);
