@@ -28,7 +28,9 @@ struct ConeInstance {
   /// (core::cone_keypoints), so a cone with its own bands is no keypoint ground truth.
   std::vector<core::Stripe> bands;
   /// Another maker's cone (WorldOptions::cone_variety_probability); 1, 1, 0, 0: the rules'.
-  /// Like `bands`, a cone with a shape of its own is no keypoint ground truth.
+  /// Only the renderer uses them (its boxes and ids follow the drawn shape); like `bands`, a
+  /// cone with a shape of its own is no keypoint ground truth, and poses, a truncated cone's
+  /// full box and its truncation come from the rules' shape.
   double plate_scale = 1.0;        ///< side of the base plate over the rules' side
   double body_radius_scale = 1.0;  ///< body radius at the plate over the rules' radius
   double shade = 0.0;              ///< 0: the class's rule colour .. 1: its other common shade
