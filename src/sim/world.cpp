@@ -269,6 +269,8 @@ void dress_cones(const Track& track, const WorldOptions& opt, std::uint64_t seed
       }
     }
     if (opt.cone_variety_probability > 0) {
+      // All five numbers drawn whatever the pick, so that any share gives a varied cone the
+      // same shape as any other share does.
       Rng v(Rng::derive(look, kConeVariety));
       const double pick = v.uniform();
       const double plate = v.uniform(0.6, 1.0), body = v.uniform(0.75, 1.0);
