@@ -3,6 +3,9 @@
 // library's Options structs in small functions, so the library never sees CLI11.
 
 #include <CLI/CLI.hpp>
+#include <cstdlib>
+#include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -13,6 +16,16 @@ class UserError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// A recording's note `key` as `simulate` wrote it (a share such as
+/// "traffic_cone_probability") when it is above 0: such a recording is detector data only.
+/// Empty when the note is missing or 0.
+inline std::optional<std::string> positive_share_note(
+    const std::map<std::string, std::string>& notes, const std::string& key) {
+  const auto it = notes.find(key);
+  if (it == notes.end() || !(std::atof(it->second.c_str()) > 0)) return std::nullopt;
+  return it->second;
+}
 
 /// `conesight simulate ...`: renders a recording.
 void add_simulate_command(CLI::App& app);

@@ -2,7 +2,6 @@
 
 #include "conesight/io/dataset.h"
 
-#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -73,16 +72,14 @@ void run_export(const ExportFlags& f) {
     const io::KeypointExportOptions o = keypoint_options(f);
     io::RecordingReader rec(f.recording);
     const auto& notes = rec.metadata().notes;
-    if (auto it = notes.find("traffic_cone_probability");
-        it != notes.end() && std::atof(it->second.c_str()) > 0) {
+    if (auto share = positive_share_note(notes, "traffic_cone_probability")) {
       // Their pictures have broad bands, their labels the rule bands' corners.
-      throw UserError(f.recording + ": simulated with --traffic-cone-probability " + it->second +
+      throw UserError(f.recording + ": simulated with --traffic-cone-probability " + *share +
                       ": its traffic cones' keypoint labels do not match their bands; export "
                       "keypoints from a recording simulated without it");
     }
-    if (auto it = notes.find("cone_variety_probability");
-        it != notes.end() && std::atof(it->second.c_str()) > 0) {
-      throw UserError(f.recording + ": simulated with --cone-variety-probability " + it->second +
+    if (auto share = positive_share_note(notes, "cone_variety_probability")) {
+      throw UserError(f.recording + ": simulated with --cone-variety-probability " + *share +
                       ": its cones of other makers' shapes have the rule shape's keypoint "
                       "labels; export keypoints from a recording simulated without it");
     }

@@ -1,7 +1,6 @@
 // `conesight eval depth`: accuracy of the 3D stage on a labelled recording.
 
 #include <chrono>
-#include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -72,11 +71,10 @@ void run_depth(const DepthFlags& f) {
   }
   const eval::DepthEvalOptions o = depth_options(f);
   const io::RecordingReader rec(f.recording);
-  if (auto it = rec.metadata().notes.find("cone_variety_probability");
-      it != rec.metadata().notes.end() && std::atof(it->second.c_str()) > 0) {
+  if (auto share = positive_share_note(rec.metadata().notes, "cone_variety_probability")) {
     // Their shapes are not the PnP model's, and their keypoint labels are the rules' shape's.
     throw UserError("eval depth: " + f.recording + ": simulated with --cone-variety-probability " +
-                    it->second +
+                    *share +
                     ", whose cones are not the rules' shape; measure depth on a "
                     "recording simulated without it");
   }

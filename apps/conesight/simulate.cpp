@@ -181,16 +181,15 @@ void run_simulate(const SimulateFlags& flags) {
   meta.notes["max_speed_m_s"] = std::to_string(options.drive.max_speed);
   meta.notes["start_speed_m_s"] = std::to_string(options.drive.start_speed);
   meta.notes["knocked_probability"] = std::to_string(options.world.knocked_probability);
-  if (options.world.traffic_cone_probability > 0) {
-    std::ostringstream share;
-    share << options.world.traffic_cone_probability;
-    meta.notes["traffic_cone_probability"] = share.str();
-  }
-  if (options.world.cone_variety_probability > 0) {
-    std::ostringstream share;
-    share << options.world.cone_variety_probability;
-    meta.notes["cone_variety_probability"] = share.str();
-  }
+  // Shares that make a recording detector data only (read by positive_share_note).
+  auto note_share = [&meta](const std::string& key, double share) {
+    if (share <= 0) return;
+    std::ostringstream text;
+    text << share;
+    meta.notes[key] = text.str();
+  };
+  note_share("traffic_cone_probability", options.world.traffic_cone_probability);
+  note_share("cone_variety_probability", options.world.cone_variety_probability);
   meta.notes["track_kind"] = sim::track_kind_name(options.track.kind);
   io::RecordingWriter writer(flags.out, simulator.rig(), meta, wopts);
   writer.write_track(io::track_map_from_sim(simulator.track(), &simulator.scene()));
