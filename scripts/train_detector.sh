@@ -60,12 +60,17 @@ make_split() {  # split first_seed last_seed frames [track_function [simulate-ar
 }
 
 if [[ " $stages " == *" data "* ]]; then
-  make_split train 100 139 40
+  # Half of the training cones come from other makers (slimmer, a smaller plate, another
+  # shade, some dark-topped; docs/sim-world.md): real cones are slimmer than the rules' cone
+  # and the model trained on rule cones alone boxed them short (docs/detector.md, "What real
+  # cones look like"). Validation and test recordings keep the rules' cone.
+  make_split train 100 139 40 track_of --cone-variety-probability 0.5
   make_split val 9000 9003 30
   # Half of their orange cones are common traffic cones (the small ones one broad white
   # band, the large ones two): the real set's orange cones are, and the rules' two thin
   # bands alone left the synthetic-only model blind to them.
-  make_split orange 140 147 40 large_orange_track_of --traffic-cone-probability 0.5
+  make_split orange 140 147 40 large_orange_track_of --traffic-cone-probability 0.5 \
+    --cone-variety-probability 0.5
 fi
 
 train_run() {  # out_dir train-detector-args...: skip if its model is there, else (re)start it
