@@ -61,9 +61,9 @@ make_split() {  # split first_seed last_seed frames [track_function [simulate-ar
 
 if [[ " $stages " == *" data "* ]]; then
   # Half of the training cones come from other makers (slimmer, a smaller plate, another
-  # shade, some dark-topped; docs/sim-world.md): real cones are slimmer than the rules' cone
-  # and the model trained on rule cones alone boxed them short (docs/detector.md, "What real
-  # cones look like"). Validation and test recordings keep the rules' cone.
+  # shade, some dark-topped; docs/sim-world.md), as real cones do: trained on them the
+  # synthetic-only model finds more of the real set's cones (docs/detector.md, "Other makers'
+  # cones in the recipe"). Validation and test recordings keep the rules' cone.
   make_split train 100 139 40 track_of --cone-variety-probability 0.5
   make_split val 9000 9003 30
   # Half of their orange cones are common traffic cones (the small ones one broad white
