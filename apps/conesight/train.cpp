@@ -14,7 +14,7 @@ struct TrainFlags {
   std::vector<std::string> data, val;
   std::string out, config, preset, optimizer, init;
   std::optional<int> epochs, batch, threads, checkpoint_every;
-  std::optional<double> learning_rate, val_min_height;
+  std::optional<double> learning_rate, val_min_height, ema_decay;
   std::optional<std::uint64_t> seed;
   bool resume = false, no_augment = false, quiet = false;
 };
@@ -42,6 +42,7 @@ void run_train_detector(const TrainFlags& f) {
   if (f.learning_rate) o.learning_rate = *f.learning_rate;
   if (f.val_min_height) o.val_min_height_px = *f.val_min_height;
   if (f.seed) o.seed = *f.seed;
+  if (f.ema_decay) o.ema_decay = *f.ema_decay;
   o.resume = f.resume;
   if (f.no_augment) o.augment.enabled = false;
   if (std::string why = o.validate(); !why.empty()) throw UserError("train detector: " + why);
@@ -83,6 +84,9 @@ void add_train_command(CLI::App& app) {
   det->add_option("--val-min-height", f->val_min_height,
                   "Validation ignores boxes lower than this, px (0)");
   det->add_option("--seed", f->seed, "Seed of initialisation, order and augmentation (1)");
+  det->add_option("--ema-decay", f->ema_decay,
+                  "Keep a moving average of the weights with this decay (e.g. 0.999); validation "
+                  "scores it and OUT/model.pt is it (default 0: off)");
   det->add_flag("--resume", f->resume, "Continue from OUT/checkpoint");
   det->add_flag("--no-augment", f->no_augment, "Train without augmentation");
   det->add_flag("-q,--quiet", f->quiet, "Only the final line");

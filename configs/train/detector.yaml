@@ -24,6 +24,7 @@ log_every: 20              # steps
 seed: 1
 threads: 2
 val_min_height_px: 0
+ema_decay: 0               # moving average of the weights (e.g. 0.999); model.pt is it. 0: off
 loss:                      # the paper's five-term loss: gains of each term
   cls: 1.0                 # conesight's choice (the paper does not give it)
   bg: 25.41

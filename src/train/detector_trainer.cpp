@@ -30,6 +30,7 @@ std::string DetectorTrainOptions::validate() const {
   }
   if (optimizer != "adam" && optimizer != "sgd") return "optimizer: must be 'adam' or 'sgd'";
   if (!(anchor_min_height_px >= 0)) return "anchor_min_height_px: must be >= 0";
+  if (!(ema_decay >= 0 && ema_decay < 1)) return "ema_decay: must be in [0, 1) (0: off)";
   if (!(gains.extra_anchor_iou >= 0 && gains.extra_anchor_iou <= 1)) {
     return "loss.extra_anchor_iou: must be in 0..1 (0: the best anchor only)";
   }
@@ -141,13 +142,29 @@ struct Checkpoint : internal::TrainPosition {
   std::vector<EpochRecord> records;
 };
 
-void save_checkpoint(const fs::path& out, YoloNet& net, torch::optim::Optimizer& opt,
-                     const Checkpoint& c, const nlohmann::json& meta) {
+/// Beside the checkpoint's model.pt, the weights' moving average (when it is kept).
+constexpr const char* kAverageFile = "ema.pt";
+
+void save_checkpoint(const fs::path& out, YoloNet& net, YoloNet& average,
+                     torch::optim::Optimizer& opt, const Checkpoint& c,
+                     const nlohmann::json& meta) {
   nlohmann::json recs = nlohmann::json::array();
   for (const auto& r : c.records) recs.push_back(record_json(r));
   internal::save_train_checkpoint(
-      out, [&](const fs::path& model) { detect::internal::save_model(net, meta, model); }, opt, c,
-      recs);
+      out,
+      [&](const fs::path& model) {
+        detect::internal::save_model(net, meta, model);
+        if (average)
+          detect::internal::save_model(average, meta, model.parent_path() / kAverageFile);
+      },
+      opt, c, recs);
+}
+
+/// A second network of `net`'s shape holding a copy of its weights.
+YoloNet copy_of(YoloNet& net) {
+  YoloNet copy(net->config);
+  internal::update_average(*copy, *net, 0.0);
+  return copy;
 }
 
 /// Runs the network over a dataset and scores it.
@@ -260,6 +277,19 @@ TrainResult train_detector(const DetectorTrainOptions& o,
     detect::internal::init_head_biases(net);
   }
   net->train();
+  // The moving average starts at the initial weights; on resume it is the checkpoint's.
+  YoloNet average{nullptr};
+  if (o.ema_decay > 0) {
+    if (o.resume && fs::exists(ckpt_dir / kAverageFile)) {
+      average = detect::internal::load_model(ckpt_dir / kAverageFile).net;
+    } else {
+      if (o.resume)
+        log("the checkpoint has no " + std::string(kAverageFile) +
+            ": the weights' moving average starts at its weights");
+      average = copy_of(net);
+    }
+    average->train();
+  }
   const detect::NetworkConfig& cfg = net->config;
   log("network '" + cfg.name + "': " + fmt(cfg.gflops(cfg.input_width, cfg.input_height), 2) +
       " GFLOP at " + std::to_string(cfg.input_width) + "x" + std::to_string(cfg.input_height));
@@ -285,6 +315,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"ignore_iou", o.gains.ignore_iou},
                           {"extra_anchor_iou", o.gains.extra_anchor_iou}}},
                         {"anchor_min_height_px", o.anchor_min_height_px},
+                        {"ema_decay", o.ema_decay},
                         {"augment", o.augment.enabled},
                         {"augment_distractor_probability", o.augment.distractor_probability},
                         {"augment_haze_probability", o.augment.haze_probability}};
@@ -338,6 +369,10 @@ TrainResult train_detector(const DetectorTrainOptions& o,
       opt->zero_grad();
       L.total.backward();
       opt->step();
+      if (average) {
+        internal::update_average(*average, *net,
+                                 internal::average_decay_at(o.ema_decay, state.global_step));
+      }
       const double vals[6] = {L.total.item<double>(), L.xy.item<double>(), L.wh.item<double>(),
                               L.cls.item<double>(),   L.fg.item<double>(), L.bg.item<double>()};
       if (!std::isfinite(vals[0])) {
@@ -364,7 +399,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
           state.global_step < total) {
         state.epoch = epoch;
         state.seconds = elapsed();
-        save_checkpoint(o.out, net, *opt, state, meta);
+        save_checkpoint(o.out, net, average, *opt, state, meta);
         log("stopped after " + std::to_string(state.global_step) + " steps (checkpoint in " +
             (o.out / "checkpoint").string() + "; --resume continues)");
         TrainResult partial;
@@ -376,7 +411,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
       if (state.global_step % o.checkpoint_every == 0) {
         state.epoch = epoch;
         state.seconds = elapsed();
-        save_checkpoint(o.out, net, *opt, state, meta);
+        save_checkpoint(o.out, net, average, *opt, state, meta);
       }
     }
     EpochRecord r;
@@ -392,7 +427,8 @@ TrainResult train_detector(const DetectorTrainOptions& o,
       r.loss_bg = sums[5] / counted;
     }
     if (!val.samples.empty()) {
-      const eval::DetectionMetrics m = validate_model(net, val, o.val_min_height_px, log);
+      const eval::DetectionMetrics m =
+          validate_model(average ? average : net, val, o.val_min_height_px, log);
       r.val_map50 = m.map50;
       r.val_precision = m.precision;
       r.val_recall = m.recall;
@@ -408,7 +444,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
     state.epoch = epoch + 1;
     state.step_in_epoch = 0;
     state.seconds = elapsed();
-    save_checkpoint(o.out, net, *opt, state, meta);
+    save_checkpoint(o.out, net, average, *opt, state, meta);
   }
   TrainResult result;
   result.model = o.out / "model.pt";
@@ -417,8 +453,10 @@ TrainResult train_detector(const DetectorTrainOptions& o,
   final_meta["steps"] = state.global_step;
   final_meta["seed"] = o.seed;
   if (!state.records.empty()) final_meta["val_map50"] = state.records.back().val_map50;
-  net->eval();
-  detect::internal::save_model(net, final_meta, result.model);
+  if (average) final_meta["ema_decay"] = o.ema_decay;
+  YoloNet& final_net = average ? average : net;
+  final_net->eval();
+  detect::internal::save_model(final_net, final_meta, result.model);
   result.epochs = state.records;
   result.steps = state.global_step;
   result.seconds = elapsed();
@@ -555,7 +593,12 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
       o.anchor_min_height_px = yaml_scalar<double>(v, f, key);
     else if (key == "val_min_height_px")
       o.val_min_height_px = yaml_scalar<double>(v, f, key);
-    else
+    else if (key == "ema_decay") {
+      o.ema_decay = yaml_scalar<double>(v, f, key);
+      if (!(o.ema_decay >= 0 && o.ema_decay < 1)) {
+        throw core::ConfigError(f, key, "must be in [0, 1) (0: off)");
+      }
+    } else
       throw core::ConfigError(f, key, "unknown key");
   }
   DetectorTrainOptions check = o;

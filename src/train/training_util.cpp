@@ -1,5 +1,6 @@
 #include "training_util.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -91,6 +92,34 @@ bool read_loop_key(const std::string& key, const YAML::Node& v, const std::strin
   else
     return false;
   return true;
+}
+
+double average_decay_at(double decay, int step) {
+  return std::min(decay, (1.0 + step) / (10.0 + step));
+}
+
+void update_average(torch::nn::Module& average, const torch::nn::Module& live, double d) {
+  torch::NoGradGuard no_grad;
+  const auto blend = [d](std::vector<torch::Tensor> a, std::vector<torch::Tensor> b,
+                         const char* what) {
+    if (a.size() != b.size()) {
+      throw std::invalid_argument(std::string("update_average: the modules' ") + what +
+                                  " differ in number");
+    }
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (!a[i].sizes().equals(b[i].sizes())) {
+        throw std::invalid_argument(std::string("update_average: ") + what + " " +
+                                    std::to_string(i) + " differs in shape");
+      }
+      if (a[i].is_floating_point()) {
+        a[i].mul_(d).add_(b[i].detach(), 1.0 - d);
+      } else {
+        a[i].copy_(b[i]);
+      }
+    }
+  };
+  blend(average.parameters(), live.parameters(), "parameters");
+  blend(average.buffers(), live.buffers(), "buffers");
 }
 
 void save_train_checkpoint(const fs::path& out,

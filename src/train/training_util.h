@@ -49,6 +49,16 @@ YAML::Node load_yaml_mapping(const std::string& file);
 bool read_loop_key(const std::string& key, const YAML::Node& value, const std::string& file,
                    TrainLoopOptions& options);
 
+/// The decay of the weights' moving average at optimizer step `step` (0-based): `decay`, but
+/// (1 + step) / (10 + step) while that is smaller, so that the average of a run's first
+/// steps is not held at its initial weights (TensorFlow's ExponentialMovingAverage rule).
+double average_decay_at(double decay, int step);
+/// average = d * average + (1 - d) * live for every parameter and floating-point buffer
+/// (batch-norm statistics); other buffers are copied. Both modules must have the same
+/// structure (same parameter and buffer shapes, in order); throws std::invalid_argument
+/// otherwise.
+void update_average(torch::nn::Module& average, const torch::nn::Module& live, double d);
+
 /// Where a run stands; saved as state.json in every checkpoint, with the epoch records.
 struct TrainPosition {
   int epoch = 0;          ///< the epoch in progress (0-based)

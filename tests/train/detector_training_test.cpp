@@ -20,6 +20,7 @@
 #include "detect/yolo_net.h"
 #include "support/scratch.h"
 #include "train/detector_loss.h"
+#include "train/training_util.h"
 
 namespace conesight::train {
 namespace {
@@ -372,6 +373,80 @@ TEST(DetectorTraining, SameSeedSameRunAndResumeContinuesExactly) {
   EXPECT_EQ(rows, 4);
 }
 
+// --- the weights' moving average -----------------------------------------------------------
+
+TEST(WeightAverage, BlendsParametersAndStatisticsAndRampsItsDecay) {
+  torch::manual_seed(3);
+  torch::nn::Sequential live(torch::nn::Linear(3, 2), torch::nn::BatchNorm1d(2));
+  torch::nn::Sequential average(torch::nn::Linear(3, 2), torch::nn::BatchNorm1d(2));
+  const auto p_live = live->parameters(), p_avg = average->parameters();
+  std::vector<torch::Tensor> before;
+  for (const auto& p : p_avg) before.push_back(p.detach().clone());
+  {
+    torch::NoGradGuard g;
+    live->buffers()[0].fill_(2.0);  // running mean
+  }
+  const torch::Tensor mean_before = average->buffers()[0].clone();
+  internal::update_average(*average, *live, 0.75);
+  for (std::size_t i = 0; i < p_avg.size(); ++i) {
+    EXPECT_TRUE(torch::allclose(p_avg[i], 0.75 * before[i] + 0.25 * p_live[i]));
+  }
+  EXPECT_TRUE(torch::allclose(average->buffers()[0], 0.75 * mean_before + 0.5));
+  // The integer batch counter is copied, not blended.
+  EXPECT_EQ(average->buffers()[2].item<int64_t>(), live->buffers()[2].item<int64_t>());
+  // Decay 0 copies.
+  internal::update_average(*average, *live, 0.0);
+  EXPECT_TRUE(torch::equal(p_avg[0], p_live[0]));
+  // Early steps follow the weights closely; later ones reach the decay and stay there.
+  EXPECT_NEAR(internal::average_decay_at(0.999, 0), 0.1, 1e-12);
+  EXPECT_NEAR(internal::average_decay_at(0.999, 90), 0.91, 1e-12);
+  EXPECT_DOUBLE_EQ(internal::average_decay_at(0.999, 100000), 0.999);
+  torch::nn::Sequential other(torch::nn::Linear(3, 4), torch::nn::BatchNorm1d(4));
+  EXPECT_THROW(internal::update_average(*other, *live, 0.5), std::invalid_argument);
+}
+
+TEST(WeightAverage, TheModelIsTheAverageAndResumeKeepsIt) {
+  const fs::path data = write_dataset("ema_data", 6, 96, 64, 11);
+  DetectorTrainOptions plain = quick_options(data, scratch("ema_plain"), 96, 64);
+  const TrainResult rp = train_detector(plain, quiet);
+  DetectorTrainOptions a = plain;
+  a.out = scratch("ema_a");
+  a.ema_decay = 0.9;
+  const TrainResult ra = train_detector(a, quiet);
+  EXPECT_TRUE(fs::exists(a.out / "checkpoint" / "ema.pt"));
+  // The same steps (same losses), but model.pt holds other weights: the average.
+  ASSERT_EQ(ra.epochs.size(), 3u);
+  EXPECT_DOUBLE_EQ(ra.epochs[2].loss, rp.epochs[2].loss);
+  const auto raw = detect::internal::load_model(a.out / "checkpoint" / "model.pt").net;
+  const auto avg = detect::internal::load_model(ra.model).net;
+  const auto plain_net = detect::internal::load_model(rp.model).net;
+  EXPECT_TRUE(torch::equal(raw->parameters()[0], plain_net->parameters()[0]));
+  EXPECT_FALSE(torch::allclose(avg->parameters()[0], raw->parameters()[0]));
+  // ... and it has moved from the initial weights toward the trained ones.
+  const fs::path init_file = scratch("ema_init") / "init.pt";
+  write_untrained_model(raw->config, a.seed, init_file);
+  const auto init = detect::internal::load_model(init_file).net;
+  const torch::Tensor w0 = init->parameters()[0], w_raw = raw->parameters()[0];
+  ASSERT_FALSE(torch::allclose(w0, w_raw));
+  EXPECT_LT((avg->parameters()[0] - w_raw).norm().item<double>(),
+            0.5 * (w0 - w_raw).norm().item<double>());
+  // Interrupted mid-epoch and resumed: the same average.
+  DetectorTrainOptions b = a;
+  b.out = scratch("ema_b");
+  b.stop_after_steps = 4;
+  train_detector(b, quiet);
+  b.stop_after_steps = 0;
+  b.resume = true;
+  const TrainResult rb = train_detector(b, quiet);
+  const auto avg_b = detect::internal::load_model(rb.model).net;
+  const auto pa = avg->parameters(), pb = avg_b->parameters();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (std::size_t i = 0; i < pa.size(); ++i) EXPECT_TRUE(torch::allclose(pa[i], pb[i]));
+  DetectorTrainOptions bad = a;
+  bad.ema_decay = 1.0;
+  EXPECT_NE(bad.validate().find("ema_decay"), std::string::npos);
+}
+
 // The exported network gives the native one's detections (each has its twin), on an image
 // of the training size and on one that needs padding.
 void expect_same_detections(const fs::path& native_model, const fs::path& exported,
@@ -561,6 +636,7 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_NE(error_of("loss: {bg: -1}\n").find("'loss.bg': must be >= 0"), std::string::npos);
   EXPECT_NE(error_of("network: {preset: huge}\n").find("'network.preset'"), std::string::npos);
   EXPECT_NE(error_of("batch_size: many\n").find("'batch_size': wrong type"), std::string::npos);
+  EXPECT_NE(error_of("ema_decay: 1.5\n").find("'ema_decay': must be in [0, 1)"), std::string::npos);
   EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny}\nloss: {cls: 2}\n"), "no error");
   DetectorTrainOptions o;
   load_train_config(dir / "c.yaml", o);

@@ -4,8 +4,9 @@
 /// the paper's comparison), augmentation, checkpoints with resume, a CSV log with the
 /// validation mAP of every epoch. Deterministic for a fixed seed and thread count.
 ///
-/// Output directory: `model.pt` (the final model), `checkpoint/` (latest state, for
-/// --resume), `log.csv` (one row per epoch), `options.json` (the resolved options).
+/// Output directory: `model.pt` (the final model: the weights' moving average when
+/// `ema_decay` is set), `checkpoint/` (latest state, for --resume), `log.csv` (one row per
+/// epoch), `options.json` (the resolved options).
 
 #include <filesystem>
 #include <functional>
@@ -43,6 +44,13 @@ struct DetectorTrainOptions : TrainLoopOptions {
   double anchor_min_height_px = 8;
   std::string optimizer = "adam";  ///< "adam" or "sgd" (momentum 0.9, Nesterov)
   double val_min_height_px = 0;    ///< validation ignores smaller boxes (both sides)
+  /// Decay of an exponential moving average of the weights (Polyak averaging, as YOLOv5's
+  /// ModelEMA), updated after every optimizer step; validation scores it and `model.pt` is
+  /// it. 0 = off (the last step's weights). 0.999 averages over about the last 1000 steps.
+  /// It steadies the mid-run validation (and a run stopped early); at the end of a cosine
+  /// schedule, whose last steps are small anyway, it gained nothing on the recipe's
+  /// fine-tuning (docs/detector.md), so the recipe does not use it. Must be in [0, 1).
+  double ema_decay = 0;
   LossGains gains;
   AugmentOptions augment;
   /// Empty when valid, otherwise what is wrong.
