@@ -31,6 +31,7 @@ loss:                      # the paper's five-term loss: gains of each term
   fg: 0.09
   xy: 1.92
   wh: 1.33
+  iou: 0                   # not the paper's: a sixth term, 1 - CIoU of each positive's box (0: off)
   ignore_iou: 0.5          # predicted boxes overlapping a cone this much are not background
   extra_anchor_iou: 0.2    # besides its best anchor a cone trains every anchor fitting it this well
 augment:

@@ -40,12 +40,43 @@ std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox
         out.push_back({h, idx, static_cast<float>(std::clamp(cx / stride - e.cell_x, 0.0, 1.0)),
                        static_cast<float>(std::clamp(cy / stride - e.cell_y, 0.0, 1.0)),
                        static_cast<float>(e.tw), static_cast<float>(e.th),
+                       static_cast<float>(cfg.anchors[k].width / stride),
+                       static_cast<float>(cfg.anchors[k].height / stride),
                        static_cast<long>(box.cone_class)});
         have_best = true;
       }
     }
   }
   return out;
+}
+
+torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth) {
+  constexpr double kEps = 1e-9;
+  const auto corners = [](const torch::Tensor& b) {
+    const torch::Tensor half = b.narrow(1, 2, 2) / 2;
+    return std::pair{b.narrow(1, 0, 2) - half, b.narrow(1, 0, 2) + half};
+  };
+  const auto [p0, p1] = corners(pred);
+  const auto [t0, t1] = corners(truth);
+  const torch::Tensor overlap = (torch::min(p1, t1) - torch::max(p0, t0)).clamp_min(0);
+  const torch::Tensor inter = overlap.select(1, 0) * overlap.select(1, 1);
+  const torch::Tensor area_p = pred.select(1, 2) * pred.select(1, 3);
+  const torch::Tensor area_t = truth.select(1, 2) * truth.select(1, 3);
+  const torch::Tensor iou = inter / (area_p + area_t - inter + kEps);
+  const torch::Tensor enclosing = torch::max(p1, t1) - torch::min(p0, t0);
+  const torch::Tensor diagonal2 = enclosing.pow(2).sum(1) + kEps;
+  const torch::Tensor distance2 = (pred.narrow(1, 0, 2) - truth.narrow(1, 0, 2)).pow(2).sum(1);
+  const torch::Tensor v =
+      (4 / (M_PI * M_PI)) * (torch::atan(truth.select(1, 2) / truth.select(1, 3)) -
+                             torch::atan(pred.select(1, 2) / pred.select(1, 3)))
+                                .pow(2);
+  torch::Tensor alpha;
+  {
+    torch::NoGradGuard no_grad;
+    // kEps keeps alpha finite at a perfect fit, where both 1 - IoU and v are 0.
+    alpha = v / (1 - iou + v + kEps);
+  }
+  return iou - distance2 / diagonal2 - alpha * v;
 }
 
 LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
@@ -57,7 +88,7 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
   for (const auto& t : heads) head_sizes.emplace_back(t.size(2), t.size(3));
   const std::vector<Positive> positives = assign_positives(truth, cfg, head_sizes, g);
   std::vector<torch::Tensor> pos_pred, bg_logits;
-  std::vector<float> t_xy, t_wh;
+  std::vector<float> t_xy, t_wh, anchor_wh;
   std::vector<long> t_cls;
   for (int h = 0; h < cfg.num_heads; ++h) {
     const long H = heads[h].size(2), W = heads[h].size(3);
@@ -71,6 +102,7 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
       pos_index.push_back(q.index);
       t_xy.insert(t_xy.end(), {q.tx, q.ty});
       t_wh.insert(t_wh.end(), {q.tw, q.th});
+      anchor_wh.insert(anchor_wh.end(), {q.anchor_w, q.anchor_h});
       t_cls.push_back(q.cls);
     }
     // Background: not a positive, and the predicted box overlaps no cone by ignore_iou.
@@ -140,10 +172,19 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
     L.wh = torch::mse_loss(pp.narrow(1, 2, 2), twh) * 2;
     L.fg = torch::binary_cross_entropy_with_logits(pp.select(1, 4), torch::ones({P}));
     L.cls = torch::cross_entropy_loss(pp.narrow(1, 5, C), tcl);
+    // Both boxes in cells of the positive's own cell: the offset and the anchor's size in
+    // cells, as the decoder builds them (CIoU does not depend on the unit).
+    const torch::Tensor awh = torch::tensor(anchor_wh).view({P, 2});
+    const torch::Tensor pred_box = torch::cat(
+        {torch::sigmoid(pp.narrow(1, 0, 2)), awh * torch::exp(pp.narrow(1, 2, 2).clamp(-8, 8))}, 1);
+    const torch::Tensor truth_box = torch::cat({txy, awh * torch::exp(twh)}, 1);
+    L.iou = (1 - complete_iou(pred_box, truth_box)).mean();
   } else {
-    L.xy = L.wh = L.fg = L.cls = zero;
+    L.xy = L.wh = L.fg = L.cls = L.iou = zero;
   }
   L.total = g.cls * L.cls + g.bg * L.bg + g.fg * L.fg + g.xy * L.xy + g.wh * L.wh;
+  // Added only when on, so that the paper's loss (gain 0) is the same computation as before.
+  if (g.iou > 0) L.total = L.total + g.iou * L.iou;
   return L;
 }
 

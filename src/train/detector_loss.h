@@ -1,5 +1,5 @@
 #pragma once
-// The paper's five-term YOLO loss (internal: libtorch types).
+// The paper's five-term YOLO loss (internal: libtorch types), and an optional sixth term.
 //   g_cls*CE(class) + g_BG*BCE(background conf) + g_FG*BCE(foreground conf)
 //   + g_xy*(MSE x + MSE y) + g_wh*(MSE w + MSE h)
 // Each term is a mean over its own elements: x, y, w, h, class and foreground over the
@@ -23,6 +23,7 @@ struct Positive {
   int head = 0;
   long index = 0;  ///< into the head's [B, A, H, W] cells
   float tx = 0, ty = 0, tw = 0, th = 0;
+  float anchor_w = 0, anchor_h = 0;  ///< the anchor's size in cells of its head
   long cls = 0;
 };
 
@@ -37,7 +38,14 @@ std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox
 
 struct LossTerms {
   torch::Tensor total, xy, wh, cls, fg, bg;  // scalars; the terms before their gains
+  torch::Tensor iou;  // mean 1 - CIoU over the positives (in total only when its gain is > 0)
 };
+
+/// Complete IoU (Zheng et al. 2020) of each row's boxes, [N, 4] as (centre x, centre y, width,
+/// height) in one unit: IoU - (centre distance / enclosing diagonal)^2 - alpha * v, where v
+/// measures the aspects' mismatch and alpha = v / (1 - IoU + v) is held constant (no gradient).
+/// In [-1, 1]; 1 only for equal boxes. Widths and heights must be > 0.
+torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth);
 
 /// heads: the network's raw outputs (finest first); truth: the boxes of each image of the
 /// batch, in input pixels.

@@ -34,7 +34,8 @@ std::string DetectorTrainOptions::validate() const {
   if (!(gains.extra_anchor_iou >= 0 && gains.extra_anchor_iou <= 1)) {
     return "loss.extra_anchor_iou: must be in 0..1 (0: the best anchor only)";
   }
-  if (!(gains.cls >= 0 && gains.bg >= 0 && gains.fg >= 0 && gains.xy >= 0 && gains.wh >= 0)) {
+  if (!(gains.cls >= 0 && gains.bg >= 0 && gains.fg >= 0 && gains.xy >= 0 && gains.wh >= 0 &&
+        gains.iou >= 0)) {
     return "loss gains must be >= 0";
   }
   if (std::string why = augment.validate(); !why.empty()) return "augment: " + why;
@@ -98,12 +99,20 @@ std::unique_ptr<torch::optim::Optimizer> make_optimizer(const DetectorTrainOptio
 }
 
 nlohmann::json record_json(const EpochRecord& r) {
-  return {
-      {"epoch", r.epoch},          {"step", r.step},           {"seconds", r.seconds},
-      {"lr", r.learning_rate},     {"loss", r.loss},           {"loss_xy", r.loss_xy},
-      {"loss_wh", r.loss_wh},      {"loss_cls", r.loss_cls},   {"loss_fg", r.loss_fg},
-      {"loss_bg", r.loss_bg},      {"val_map50", r.val_map50}, {"val_precision", r.val_precision},
-      {"val_recall", r.val_recall}};
+  return {{"epoch", r.epoch},
+          {"step", r.step},
+          {"seconds", r.seconds},
+          {"lr", r.learning_rate},
+          {"loss", r.loss},
+          {"loss_xy", r.loss_xy},
+          {"loss_wh", r.loss_wh},
+          {"loss_cls", r.loss_cls},
+          {"loss_fg", r.loss_fg},
+          {"loss_bg", r.loss_bg},
+          {"loss_iou", r.loss_iou},
+          {"val_map50", r.val_map50},
+          {"val_precision", r.val_precision},
+          {"val_recall", r.val_recall}};
 }
 
 EpochRecord record_from_json(const nlohmann::json& j) {
@@ -118,6 +127,7 @@ EpochRecord record_from_json(const nlohmann::json& j) {
   r.loss_cls = j.at("loss_cls");
   r.loss_fg = j.at("loss_fg");
   r.loss_bg = j.at("loss_bg");
+  r.loss_iou = j.value("loss_iou", 0.0);  // absent from checkpoints written before it
   r.val_map50 = j.at("val_map50");
   r.val_precision = j.at("val_precision");
   r.val_recall = j.at("val_recall");
@@ -127,12 +137,13 @@ EpochRecord record_from_json(const nlohmann::json& j) {
 void write_csv(const fs::path& path, const std::vector<EpochRecord>& rows) {
   std::ostringstream out;
   out << "epoch,step,seconds,lr,loss,loss_xy,loss_wh,loss_cls,loss_fg,loss_bg,val_map50,"
-         "val_precision,val_recall\n";
+         "val_precision,val_recall,loss_iou\n";
   for (const auto& r : rows) {
     out << r.epoch << ',' << r.step << ',' << fmt(r.seconds, 1) << ',' << r.learning_rate << ','
         << fmt(r.loss, 5) << ',' << fmt(r.loss_xy, 5) << ',' << fmt(r.loss_wh, 5) << ','
         << fmt(r.loss_cls, 5) << ',' << fmt(r.loss_fg, 5) << ',' << fmt(r.loss_bg, 6) << ','
-        << fmt(r.val_map50) << ',' << fmt(r.val_precision) << ',' << fmt(r.val_recall) << '\n';
+        << fmt(r.val_map50) << ',' << fmt(r.val_precision) << ',' << fmt(r.val_recall) << ','
+        << fmt(r.loss_iou, 5) << '\n';
   }
   internal::write_text_atomic(path, out.str());
 }
@@ -312,6 +323,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"fg", o.gains.fg},
                           {"xy", o.gains.xy},
                           {"wh", o.gains.wh},
+                          {"iou", o.gains.iou},
                           {"ignore_iou", o.gains.ignore_iou},
                           {"extra_anchor_iou", o.gains.extra_anchor_iou}}},
                         {"anchor_min_height_px", o.anchor_min_height_px},
@@ -339,7 +351,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
     std::iota(order.begin(), order.end(), 0);
     core::Rng shuffle(core::Rng::derive(o.seed, 0x5417, static_cast<std::uint64_t>(epoch)));
     for (int i = n - 1; i > 0; --i) std::swap(order[i], order[shuffle.uniform_int(0, i)]);
-    double sums[6] = {0, 0, 0, 0, 0, 0};
+    double sums[7] = {0, 0, 0, 0, 0, 0, 0};
     int counted = 0;
     for (int b = state.step_in_epoch; b < per_epoch; ++b) {
       std::vector<cv::Mat> images;
@@ -373,13 +385,14 @@ TrainResult train_detector(const DetectorTrainOptions& o,
         internal::update_average(*average, *net,
                                  internal::average_decay_at(o.ema_decay, state.global_step));
       }
-      const double vals[6] = {L.total.item<double>(), L.xy.item<double>(), L.wh.item<double>(),
-                              L.cls.item<double>(),   L.fg.item<double>(), L.bg.item<double>()};
+      const double vals[7] = {L.total.item<double>(), L.xy.item<double>(), L.wh.item<double>(),
+                              L.cls.item<double>(),   L.fg.item<double>(), L.bg.item<double>(),
+                              L.iou.item<double>()};
       if (!std::isfinite(vals[0])) {
         throw std::runtime_error("train detector: the loss diverged (not finite) at step " +
                                  std::to_string(state.global_step) + "; lower --learning-rate");
       }
-      for (int t = 0; t < 6; ++t) sums[t] += vals[t];
+      for (int t = 0; t < 7; ++t) sums[t] += vals[t];
       ++counted;
       ++state.global_step;
       ++steps_this_run;
@@ -391,8 +404,8 @@ TrainResult train_detector(const DetectorTrainOptions& o,
         log("epoch " + std::to_string(epoch + 1) + "/" + std::to_string(o.epochs) + " step " +
             std::to_string(state.global_step) + "/" + std::to_string(total) + " loss " +
             fmt(vals[0]) + " (xy " + fmt(vals[1]) + " wh " + fmt(vals[2]) + " cls " + fmt(vals[3]) +
-            " fg " + fmt(vals[4]) + " bg " + fmt(vals[5], 5) + ") lr " + fmt(lr, 6) + ", " +
-            fmt(sps * o.batch_size, 1) + " img/s, ETA " +
+            " fg " + fmt(vals[4]) + " bg " + fmt(vals[5], 5) + " iou " + fmt(vals[6]) + ") lr " +
+            fmt(lr, 6) + ", " + fmt(sps * o.batch_size, 1) + " img/s, ETA " +
             duration((total - state.global_step) / std::max(sps, 1e-9)));
       }
       if (o.stop_after_steps > 0 && state.global_step >= o.stop_after_steps &&
@@ -425,6 +438,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
       r.loss_cls = sums[3] / counted;
       r.loss_fg = sums[4] / counted;
       r.loss_bg = sums[5] / counted;
+      r.loss_iou = sums[6] / counted;
     }
     if (!val.samples.empty()) {
       const eval::DetectionMetrics m =
@@ -531,6 +545,8 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           o.gains.xy = x;
         else if (k == "wh")
           o.gains.wh = x;
+        else if (k == "iou")
+          o.gains.iou = x;
         else if (k == "ignore_iou")
           o.gains.ignore_iou = x;
         else if (k == "extra_anchor_iou")

@@ -191,6 +191,80 @@ TEST(DetectorLoss, PositiveAndPullingBackWhenAnyTermIsWrong) {
   EXPECT_LT(ok.cls.item<double>(), 1e-9);
 }
 
+TEST(DetectorLoss, CompleteIouOfKnownPairs) {
+  // (centre x, centre y, width, height)
+  auto ciou = [](std::vector<float> a, std::vector<float> b) {
+    return internal::complete_iou(torch::tensor(a).view({1, 4}), torch::tensor(b).view({1, 4}))
+        .item<double>();
+  };
+  EXPECT_NEAR(ciou({1, 1, 2, 2}, {1, 1, 2, 2}), 1.0, 1e-6);
+  // Shifted by half a width: IoU 2 / 6, enclosing box 3 x 2 (diagonal^2 13), distance^2 1.
+  EXPECT_NEAR(ciou({1, 1, 2, 2}, {2, 1, 2, 2}), 1.0 / 3 - 1.0 / 13, 1e-6);
+  // Same centre, twice as tall: IoU 0.5 less alpha * v for the aspects 1 and 0.5.
+  const double v = 4 / (M_PI * M_PI) * std::pow(std::atan(0.5) - std::atan(1.0), 2);
+  EXPECT_NEAR(ciou({1, 1, 2, 2}, {1, 1, 2, 4}), 0.5 - v / (0.5 + v) * v, 1e-6);
+  // Apart: below zero, and lower the farther apart.
+  EXPECT_LT(ciou({1, 1, 2, 2}, {5, 1, 2, 2}), 0);
+  EXPECT_LT(ciou({1, 1, 2, 2}, {9, 1, 2, 2}), ciou({1, 1, 2, 2}, {5, 1, 2, 2}));
+}
+
+TEST(DetectorLoss, IouTermVanishesAtAPerfectPredictionAndPullsAMovedBoxBack) {
+  const detect::NetworkConfig c = small_net(64, 32);
+  LossGains g;
+  g.extra_anchor_iou = 0;
+  g.iou = 1.0;
+  PerfectHeads p = perfect(c);
+  internal::LossTerms L = internal::yolo_loss(p.heads, p.truth, c, g);
+  EXPECT_LT(L.iou.item<double>(), 1e-6);
+  EXPECT_LT(L.total.item<double>(), 1e-6);
+  // (IoU has a kink at its optimum, so its gradient there is a subgradient, not zero.)
+
+  // One box channel (0 x, 1 y, 2 w, 3 h) moved by delta at every anchor: the term alone rises,
+  // and its gradient on that channel points back (the sign of delta), never away, and leaves
+  // objectness and classes alone.
+  LossGains only_iou{0, 0, 0, 0, 0, 0.5, 0, 1.0};
+  for (const auto& [channel, delta] : std::vector<std::pair<int, float>>{
+           {0, 1.0f}, {0, -1.0f}, {1, 0.8f}, {2, 0.5f}, {3, -0.5f}}) {
+    SCOPED_TRACE("channel " + std::to_string(channel) + " moved by " + std::to_string(delta));
+    PerfectHeads moved = perfect(c);
+    {
+      torch::NoGradGuard ng;
+      for (auto& t : moved.heads) {
+        for (int a = 0; a < c.anchors_per_head; ++a)
+          t.select(1, a * (5 + c.num_classes) + channel).add_(delta);
+      }
+    }
+    internal::LossTerms S = internal::yolo_loss(moved.heads, moved.truth, c, only_iou);
+    S.total.backward();
+    EXPECT_GT(S.iou.item<double>(), 0.01);
+    EXPECT_NEAR(S.total.item<double>(), S.iou.item<double>(), 1e-9);
+    double toward = 0, away = 0, other = 0;
+    for (const auto& t : moved.heads) {
+      for (int a = 0; a < c.anchors_per_head; ++a) {
+        const int base = a * (5 + c.num_classes);
+        const torch::Tensor signed_grad = t.grad().select(1, base + channel) * (delta > 0 ? 1 : -1);
+        toward += signed_grad.clamp_min(0).sum().item<double>();
+        away += signed_grad.clamp_max(0).abs().sum().item<double>();
+        other += t.grad().narrow(1, base + 4, 1 + c.num_classes).abs().sum().item<double>();
+      }
+    }
+    EXPECT_GT(toward, 1e-4);
+    EXPECT_EQ(away, 0);
+    EXPECT_EQ(other, 0);
+
+    // Off (the default gain 0) it is still reported but is no part of the total.
+    LossGains off;
+    off.extra_anchor_iou = 0;
+    internal::LossTerms O = internal::yolo_loss(moved.heads, moved.truth, c, off);
+    EXPECT_NEAR(O.iou.item<double>(), S.iou.item<double>(), 1e-9);
+    EXPECT_NEAR(O.total.item<double>(),
+                off.cls * O.cls.item<double>() + off.bg * O.bg.item<double>() +
+                    off.fg * O.fg.item<double>() + off.xy * O.xy.item<double>() +
+                    off.wh * O.wh.item<double>(),
+                1e-6);
+  }
+}
+
 // Anchors growing by 1.5x (neighbours' size IoU 0.44), except that anchor 2 is anchor 1
 // grown by 10 % (size IoU 0.83 with it).
 detect::NetworkConfig spaced_anchors(const detect::NetworkConfig& base) {
@@ -634,15 +708,17 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   };
   EXPECT_NE(error_of("epoch: 3\n").find("c.yaml: 'epoch': unknown key"), std::string::npos);
   EXPECT_NE(error_of("loss: {bg: -1}\n").find("'loss.bg': must be >= 0"), std::string::npos);
+  EXPECT_NE(error_of("loss: {iou: -0.5}\n").find("'loss.iou': must be >= 0"), std::string::npos);
   EXPECT_NE(error_of("network: {preset: huge}\n").find("'network.preset'"), std::string::npos);
   EXPECT_NE(error_of("batch_size: many\n").find("'batch_size': wrong type"), std::string::npos);
   EXPECT_NE(error_of("ema_decay: 1.5\n").find("'ema_decay': must be in [0, 1)"), std::string::npos);
-  EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny}\nloss: {cls: 2}\n"), "no error");
+  EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny}\nloss: {cls: 2, iou: 0.4}\n"), "no error");
   DetectorTrainOptions o;
   load_train_config(dir / "c.yaml", o);
   EXPECT_EQ(o.epochs, 3);
   EXPECT_EQ(o.network.name, "tiny");
   EXPECT_EQ(o.gains.cls, 2);
+  EXPECT_EQ(o.gains.iou, 0.4);
   // The head count may change without anchors (k-means fills them), but not past the stages.
   EXPECT_EQ(error_of("network: {preset: compact, num_heads: 4, anchors_per_head: 2}\n"),
             "no error");

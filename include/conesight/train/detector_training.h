@@ -32,6 +32,10 @@ struct LossGains {
   /// Besides its best anchor, a cone also trains every anchor (any head) whose shape fits it
   /// by at least this size IoU; 0 = the best anchor only (YOLOv3's rule).
   double extra_anchor_iou = 0.2;
+  /// Gain of a sixth term, not the paper's: the mean of 1 - CIoU (complete IoU, Zheng et al.
+  /// 2020: IoU less the centres' distance and the aspects' mismatch) between each positive's
+  /// predicted box and its cone, the overlap the evaluation scores. 0 = off (the paper's loss).
+  double iou = 0;
 };
 
 struct DetectorTrainOptions : TrainLoopOptions {
@@ -62,6 +66,7 @@ struct EpochRecord {
   int epoch = 0, step = 0;
   double seconds = 0, learning_rate = 0;
   double loss = 0, loss_xy = 0, loss_wh = 0, loss_cls = 0, loss_fg = 0, loss_bg = 0;
+  double loss_iou = 0;  ///< the CIoU term before its gain (computed even when its gain is 0)
   double val_map50 = -1, val_precision = -1, val_recall = -1;  ///< -1 without validation
 };
 
