@@ -7,3 +7,7 @@ warmup_steps: 50
 augment:
   aspect: 0.45
   distractor_probability: 0.25
+# Not the paper's loss alone: a sixth term, 1 - CIoU of each positive's box, which fits the
+# boxes better at the IoU the evaluation counts (docs/detector.md "A box-overlap term").
+loss:
+  iou: 1.5
