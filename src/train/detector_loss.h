@@ -44,7 +44,7 @@ struct LossTerms {
 /// Complete IoU (Zheng et al. 2020) of each row's boxes, [N, 4] as (centre x, centre y, width,
 /// height) in one unit: IoU - (centre distance / enclosing diagonal)^2 - alpha * v, where v
 /// measures the aspects' mismatch and alpha = v / (1 - IoU + v) is held constant (no gradient).
-/// In [-1, 1]; 1 only for equal boxes. Widths and heights must be > 0.
+/// In (-1.5, 1]; 1 only for equal boxes. Widths and heights must be > 0.
 torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth);
 
 /// heads: the network's raw outputs (finest first); truth: the boxes of each image of the
