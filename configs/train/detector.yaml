@@ -11,6 +11,7 @@ network:
   # anchors_per_head: 3    # (with anchors_from_data, k-means makes num_heads * this anchors)
   # input_width: 800
   # input_height: 320
+  # xy_scale: 1            # a cell's centre range: 1 (0, 1) as YOLOv3, 2 (-0.5, 1.5) as YOLOv5
 anchors_from_data: true    # k-means (9 anchors) on the training boxes
 anchor_min_height_px: 8    # ... at least this tall (far cones of 2-7 px would pull them down)
 optimizer: adam            # adam (paper) | sgd (momentum 0.9, Nesterov: the paper's comparison)
@@ -34,6 +35,7 @@ loss:                      # the paper's five-term loss: gains of each term
   iou: 0                   # not the paper's: a sixth term, 1 - CIoU of each positive's box (0: off)
   ignore_iou: 0.5          # predicted boxes overlapping a cone this much are not background
   extra_anchor_iou: 0.2    # besides its best anchor a cone trains every anchor fitting it this well
+  neighbour_cells: false   # not the paper's: also the 2 cells nearest its centre (sets xy_scale 2)
 augment:
   enabled: true
   scale_min: 0.6

@@ -16,22 +16,25 @@ double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
 
 // Grid coordinates use the image's edge origin (-0.5 px), so cell c covers
 // [c * stride - 0.5, (c + 1) * stride - 0.5).
-BoxEncoding encode_box(const core::Box& box, const BoxSize& anchor, double stride) {
+BoxEncoding encode_box(const core::Box& box, const BoxSize& anchor, double stride,
+                       double xy_scale) {
   const double cx = (box.x_min + box.x_max) / 2 + 0.5;
   const double cy = (box.y_min + box.y_max) / 2 + 0.5;
   BoxEncoding e;
   e.cell_x = static_cast<int>(std::floor(cx / stride));
   e.cell_y = static_cast<int>(std::floor(cy / stride));
-  e.tx = logit(cx / stride - e.cell_x);
-  e.ty = logit(cy / stride - e.cell_y);
+  const double shift = (xy_scale - 1) / 2;
+  e.tx = logit((cx / stride - e.cell_x + shift) / xy_scale);
+  e.ty = logit((cy / stride - e.cell_y + shift) / xy_scale);
   e.tw = std::log(box.width() / anchor.width);
   e.th = std::log(box.height() / anchor.height);
   return e;
 }
 
-core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride) {
-  const double cx = (sigmoid(e.tx) + e.cell_x) * stride - 0.5;
-  const double cy = (sigmoid(e.ty) + e.cell_y) * stride - 0.5;
+core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride, double xy_scale) {
+  const double shift = (xy_scale - 1) / 2;
+  const double cx = (xy_scale * sigmoid(e.tx) - shift + e.cell_x) * stride - 0.5;
+  const double cy = (xy_scale * sigmoid(e.ty) - shift + e.cell_y) * stride - 0.5;
   const double w = anchor.width * std::exp(e.tw);
   const double h = anchor.height * std::exp(e.th);
   return {cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2};

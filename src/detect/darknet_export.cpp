@@ -48,6 +48,8 @@ class DarknetWriter {
     for (std::size_t k = 0; k < cfg.anchors.size(); ++k) {
       cfg_ << (k ? ", " : "") << cfg.anchors[k].width << "," << cfg.anchors[k].height;
     }
+    // Darknet's (and OpenCV's) [yolo] decoding of a wider centre range.
+    if (cfg.xy_scale != 1) cfg_ << "\nscale_x_y=" << cfg.xy_scale;
     cfg_ << "\nclasses=" << cfg.num_classes << "\nnum=" << cfg.anchors.size()
          << "\njitter=.3\nignore_thresh=.5\ntruth_thresh=1\nrandom=0\n\n";
     return layer_++;

@@ -205,7 +205,7 @@ std::vector<Detection> decode_heads(const std::vector<HeadView>& heads, const Ne
           e.th = std::clamp<double>(base[3 * plane + at], -8.0, 8.0);
           e.cell_x = c;
           e.cell_y = r;
-          core::Box b = decode_box(e, anchor, stride);
+          core::Box b = decode_box(e, anchor, stride, cfg.xy_scale);
           b.x_min = std::clamp(b.x_min, -0.5, image_width - 0.5);
           b.x_max = std::clamp(b.x_max, -0.5, image_width - 0.5);
           b.y_min = std::clamp(b.y_min, -0.5, image_height - 0.5);

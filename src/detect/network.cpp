@@ -39,6 +39,7 @@ std::string NetworkConfig::validate_shape() const {
            std::to_string(max_stride()) + ")";
   }
   if (!(leaky_slope >= 0 && leaky_slope < 1)) return "leaky_slope: must be in [0, 1)";
+  if (!(xy_scale >= 1 && xy_scale <= 3)) return "xy_scale: must be in [1, 3]";
   return {};
 }
 
@@ -152,7 +153,8 @@ nlohmann::json to_json(const NetworkConfig& c) {
           {"anchors", anchors},
           {"input_width", c.input_width},
           {"input_height", c.input_height},
-          {"leaky_slope", c.leaky_slope}};
+          {"leaky_slope", c.leaky_slope},
+          {"xy_scale", c.xy_scale}};
 }
 
 namespace {
@@ -193,6 +195,8 @@ NetworkConfig network_config_from_json(const nlohmann::json& j) {
   c.input_width = get<int>(j, "input_width");
   c.input_height = get<int>(j, "input_height");
   c.leaky_slope = get<double>(j, "leaky_slope");
+  // Model files written before the key existed decode as YOLOv3 does.
+  if (j.contains("xy_scale")) c.xy_scale = get<double>(j, "xy_scale");
   if (std::string why = c.validate(); !why.empty()) throw std::invalid_argument(why);
   return c;
 }

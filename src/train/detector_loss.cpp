@@ -15,6 +15,9 @@ std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox
   const int A = cfg.anchors_per_head, K = cfg.num_heads * A;
   std::vector<Positive> out;
   std::set<std::pair<int, long>> taken;  // (head, flat index)
+  // Neighbour cells come second: a slot that is some cone's own cell stays that cone's (in a
+  // row of far cones the next cone's own cell is often this one's neighbour).
+  std::vector<Positive> neighbours;
   for (std::size_t b = 0; b < truth.size(); ++b) {
     for (const auto& box : truth[b]) {
       const detect::BoxSize size{box.box.width(), box.box.height()};
@@ -33,21 +36,50 @@ std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox
         detect::BoxEncoding e = detect::encode_box(box.box, cfg.anchors[k], stride);
         e.cell_x = std::clamp<int>(e.cell_x, 0, static_cast<int>(W) - 1);
         e.cell_y = std::clamp<int>(e.cell_y, 0, static_cast<int>(H) - 1);
-        const long idx = ((static_cast<long>(b) * A + a) * H + e.cell_y) * W + e.cell_x;
+        const auto slot = [&](int cell_x, int cell_y) {
+          return ((static_cast<long>(b) * A + a) * H + cell_y) * W + cell_x;
+        };
+        const long idx = slot(e.cell_x, e.cell_y);
         if (!taken.insert({h, idx}).second) continue;
         const double cx = (box.box.x_min + box.box.x_max) / 2 + 0.5;
         const double cy = (box.box.y_min + box.box.y_max) / 2 + 0.5;
-        out.push_back({h, idx, static_cast<float>(std::clamp(cx / stride - e.cell_x, 0.0, 1.0)),
-                       static_cast<float>(std::clamp(cy / stride - e.cell_y, 0.0, 1.0)),
-                       static_cast<float>(e.tw), static_cast<float>(e.th),
-                       static_cast<float>(cfg.anchors[k].width / stride),
-                       static_cast<float>(cfg.anchors[k].height / stride),
-                       static_cast<long>(box.cone_class)});
+        const float ox = static_cast<float>(std::clamp(cx / stride - e.cell_x, 0.0, 1.0));
+        const float oy = static_cast<float>(std::clamp(cy / stride - e.cell_y, 0.0, 1.0));
+        const auto positive = [&](long at, float tx, float ty) {
+          return Positive{h,
+                          at,
+                          tx,
+                          ty,
+                          static_cast<float>(e.tw),
+                          static_cast<float>(e.th),
+                          static_cast<float>(cfg.anchors[k].width / stride),
+                          static_cast<float>(cfg.anchors[k].height / stride),
+                          static_cast<long>(box.cone_class)};
+        };
+        out.push_back(positive(idx, ox, oy));
         have_best = true;
+        if (!g.neighbour_cells || cfg.xy_scale < 2) continue;
+        // The nearer neighbour on each axis sees the centre within half a cell of its edge,
+        // an offset in (-0.5, 0] or [1, 1.5): the reach of xy_scale 2.
+        const int nx = ox < 0.5f ? e.cell_x - 1 : e.cell_x + 1;
+        const int ny = oy < 0.5f ? e.cell_y - 1 : e.cell_y + 1;
+        if (nx >= 0 && nx < W) {
+          neighbours.push_back(positive(slot(nx, e.cell_y), ox + (e.cell_x - nx), oy));
+        }
+        if (ny >= 0 && ny < H) {
+          neighbours.push_back(positive(slot(e.cell_x, ny), ox, oy + (e.cell_y - ny)));
+        }
       }
     }
   }
+  for (const Positive& q : neighbours) {
+    if (taken.insert({q.head, q.index}).second) out.push_back(q);
+  }
   return out;
+}
+
+torch::Tensor decode_offset(const torch::Tensor& t, double xy_scale) {
+  return xy_scale == 1 ? torch::sigmoid(t) : xy_scale * torch::sigmoid(t) - (xy_scale - 1) / 2;
 }
 
 torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth) {
@@ -119,8 +151,8 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
       const torch::Tensor taw = torch::tensor(aw).view({1, A, 1, 1});
       const torch::Tensor tah = torch::tensor(ah).view({1, A, 1, 1});
       const torch::Tensor pd = p.detach();
-      const torch::Tensor cx = (torch::sigmoid(pd.select(4, 0)) + gx) * stride - 0.5;
-      const torch::Tensor cy = (torch::sigmoid(pd.select(4, 1)) + gy) * stride - 0.5;
+      const torch::Tensor cx = (decode_offset(pd.select(4, 0), cfg.xy_scale) + gx) * stride - 0.5;
+      const torch::Tensor cy = (decode_offset(pd.select(4, 1), cfg.xy_scale) + gy) * stride - 0.5;
       const torch::Tensor w = taw * torch::exp(pd.select(4, 2).clamp(-8, 8));
       const torch::Tensor hh = tah * torch::exp(pd.select(4, 3).clamp(-8, 8));
       const torch::Tensor x0 = (cx - w / 2).view({B, -1}), x1 = (cx + w / 2).view({B, -1});
@@ -168,15 +200,16 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
     const torch::Tensor txy = torch::tensor(t_xy).view({P, 2});
     const torch::Tensor twh = torch::tensor(t_wh).view({P, 2});
     const torch::Tensor tcl = torch::tensor(t_cls, torch::kLong);
-    L.xy = torch::mse_loss(torch::sigmoid(pp.narrow(1, 0, 2)), txy) * 2;  // MSE x + MSE y
+    const torch::Tensor offset = decode_offset(pp.narrow(1, 0, 2), cfg.xy_scale);
+    L.xy = torch::mse_loss(offset, txy) * 2;  // MSE x + MSE y
     L.wh = torch::mse_loss(pp.narrow(1, 2, 2), twh) * 2;
     L.fg = torch::binary_cross_entropy_with_logits(pp.select(1, 4), torch::ones({P}));
     L.cls = torch::cross_entropy_loss(pp.narrow(1, 5, C), tcl);
     // Both boxes in cells of the positive's own cell: the offset and the anchor's size in
     // cells, as the decoder builds them (CIoU does not depend on the unit).
     const torch::Tensor awh = torch::tensor(anchor_wh).view({P, 2});
-    const torch::Tensor pred_box = torch::cat(
-        {torch::sigmoid(pp.narrow(1, 0, 2)), awh * torch::exp(pp.narrow(1, 2, 2).clamp(-8, 8))}, 1);
+    const torch::Tensor pred_box =
+        torch::cat({offset, awh * torch::exp(pp.narrow(1, 2, 2).clamp(-8, 8))}, 1);
     const torch::Tensor truth_box = torch::cat({txy, awh * torch::exp(twh)}, 1);
     L.iou = (1 - complete_iou(pred_box, truth_box)).mean();
   } else {

@@ -17,8 +17,9 @@
 
 namespace conesight::train::internal {
 
-/// One anchor slot that holds a cone: its targets (x, y as offsets in the cell, w, h as log
-/// ratios to the anchor) and class.
+/// One anchor slot that holds a cone: its targets (x, y as the centre's offsets from the
+/// cell's corner, in cells: in [0, 1] at the centre's own cell, (-0.5, 1.5) at a neighbour;
+/// w, h as log ratios to the anchor) and class.
 struct Positive {
   int head = 0;
   long index = 0;  ///< into the head's [B, A, H, W] cells
@@ -30,7 +31,9 @@ struct Positive {
 /// Which anchor slots train on which cone: each cone its best-fitting anchor by shape (size
 /// IoU) at the cell of its centre, the next best one when that slot is already another cone's,
 /// and every further anchor whose size IoU is at least gains.extra_anchor_iou (0: none, the
-/// YOLOv3 rule). head_sizes: (H, W) of each head.
+/// YOLOv3 rule); with gains.neighbour_cells each of those anchors also at the nearer
+/// horizontal and the nearer vertical neighbour cell of the centre (needs config.xy_scale >= 2
+/// to reach their offsets; ignored below). head_sizes: (H, W) of each head.
 std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox>>& truth,
                                        const detect::NetworkConfig& config,
                                        const std::vector<std::pair<long, long>>& head_sizes,
@@ -46,6 +49,10 @@ struct LossTerms {
 /// measures the aspects' mismatch and alpha = v / (1 - IoU + v) is held constant (no gradient).
 /// In (-1.5, 1]; 1 only for equal boxes. Widths and heights must be > 0.
 torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth);
+
+/// The centre offsets in cells that raw x / y outputs decode to: xy_scale * sigmoid(t) -
+/// (xy_scale - 1) / 2 (detect::decode_box).
+torch::Tensor decode_offset(const torch::Tensor& t, double xy_scale);
 
 /// heads: the network's raw outputs (finest first); truth: the boxes of each image of the
 /// batch, in input pixels.

@@ -287,6 +287,11 @@ TrainResult train_detector(const DetectorTrainOptions& o,
     net = YoloNet(cfg);
     detect::internal::init_head_biases(net);
   }
+  if (o.gains.neighbour_cells && net->config.xy_scale < 2) {
+    // A neighbour cell's target offset lies in (-0.5, 1.5), out of a narrower decoding's reach.
+    net->config.xy_scale = 2;
+    log("loss.neighbour_cells: centre offsets decoded in (-0.5, 1.5) (network xy_scale 2)");
+  }
   net->train();
   // The moving average starts at the initial weights; on resume it is the checkpoint's.
   YoloNet average{nullptr};
@@ -325,7 +330,8 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"wh", o.gains.wh},
                           {"iou", o.gains.iou},
                           {"ignore_iou", o.gains.ignore_iou},
-                          {"extra_anchor_iou", o.gains.extra_anchor_iou}}},
+                          {"extra_anchor_iou", o.gains.extra_anchor_iou},
+                          {"neighbour_cells", o.gains.neighbour_cells}}},
                         {"anchor_min_height_px", o.anchor_min_height_px},
                         {"ema_decay", o.ema_decay},
                         {"augment", o.augment.enabled},
@@ -522,6 +528,8 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           o.network.input_width = yaml_scalar<int>(nk.second, f, full);
         else if (k == "input_height")
           o.network.input_height = yaml_scalar<int>(nk.second, f, full);
+        else if (k == "xy_scale")
+          o.network.xy_scale = yaml_scalar<double>(nk.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }
@@ -533,6 +541,10 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
     } else if (key == "loss") {
       for (const auto& lk : v) {
         const std::string k = lk.first.as<std::string>(), full = "loss." + k;
+        if (k == "neighbour_cells") {
+          o.gains.neighbour_cells = yaml_scalar<bool>(lk.second, f, full);
+          continue;
+        }
         const double x = yaml_scalar<double>(lk.second, f, full);
         if (!(x >= 0)) throw core::ConfigError(f, full, "must be >= 0");
         if (k == "cls")

@@ -112,6 +112,62 @@ TEST(Decode, RecoversTheEncodedBoxAndClass) {
   EXPECT_THROW(decode_heads(views, c, 0.5, 64, 32), std::invalid_argument);
 }
 
+TEST(Decode, AWiderCentreRangeReachesPastTheCell) {
+  // xy_scale 2: offset = 2 sigmoid(t) - 0.5, so a cell also places centres up to half a cell
+  // beyond each of its edges (Darknet's scale_x_y, YOLOv5).
+  const BoxSize anchor{10, 14};
+  const core::Box truth{30.2, 13.1, 41.7, 30.4};
+  for (const double s : {1.0, 1.2, 2.0}) {
+    const BoxEncoding e = encode_box(truth, anchor, 16, s);
+    const core::Box back = decode_box(e, anchor, 16, s);
+    EXPECT_NEAR(back.x_min, truth.x_min, 1e-9) << s;
+    EXPECT_NEAR(back.y_max, truth.y_max, 1e-9) << s;
+  }
+  BoxEncoding e;  // sigmoid(t) = 0.9 at cell (1, 1): offsets 1.3, past the cell's far edge
+  e.tx = e.ty = std::log(0.9 / 0.1);
+  e.cell_x = e.cell_y = 1;
+  const core::Box b = decode_box(e, anchor, 16, 2.0);
+  EXPECT_NEAR((b.x_min + b.x_max) / 2, 2.3 * 16 - 0.5, 1e-9);
+  EXPECT_NEAR((b.y_min + b.y_max) / 2, 2.3 * 16 - 0.5, 1e-9);
+  // decode_heads uses the network's own range.
+  NetworkConfig c = compact_network();
+  c.xy_scale = 2;
+  const int rows = 32 / c.head_stride(0), cols = 64 / c.head_stride(0);
+  std::vector<std::vector<float>> data;
+  std::vector<HeadView> views;
+  for (int h = 0; h < 3; ++h) {
+    data.emplace_back(static_cast<std::size_t>(c.head_channels()) * (32 / c.head_stride(h)) *
+                          (64 / c.head_stride(h)),
+                      -20.0f);
+  }
+  const BoxEncoding t = encode_box(truth, c.anchors[0], c.head_stride(0), 2.0);
+  const float values[] = {static_cast<float>(t.tx), static_cast<float>(t.ty),
+                          static_cast<float>(t.tw), static_cast<float>(t.th), 6.0f};
+  for (int ch = 0; ch < 5; ++ch) {
+    data[0][(static_cast<std::size_t>(ch) * rows + t.cell_y) * cols + t.cell_x] = values[ch];
+  }
+  data[0][(static_cast<std::size_t>(5) * rows + t.cell_y) * cols + t.cell_x] = 10.0f;
+  for (int h = 0; h < 3; ++h) {
+    views.push_back(
+        {data[h].data(), c.head_channels(), 32 / c.head_stride(h), 64 / c.head_stride(h)});
+  }
+  const auto dets = decode_heads(views, c, 0.5, 64, 32);
+  ASSERT_EQ(dets.size(), 1u);
+  EXPECT_NEAR(dets[0].box.x_min, truth.x_min, 1e-4);
+  EXPECT_NEAR(dets[0].box.y_max, truth.y_max, 1e-4);
+}
+
+TEST(Network, TheCentreRangeIsStoredAndOlderFilesReadAsYolov3) {
+  NetworkConfig c = compact_network();
+  c.xy_scale = 2;
+  EXPECT_EQ(network_config_from_json(to_json(c)).xy_scale, 2.0);
+  nlohmann::json j = to_json(c);
+  j.erase("xy_scale");  // a model file written before the key existed
+  EXPECT_EQ(network_config_from_json(j).xy_scale, 1.0);
+  c.xy_scale = 0.5;
+  EXPECT_NE(c.validate().find("xy_scale"), std::string::npos) << c.validate();
+}
+
 TEST(Detector, BadModelFilesGiveErrorsNamingTheFile) {
   auto message = [](const fs::path& p) {
     try {

@@ -320,6 +320,98 @@ TEST(DetectorLoss, ExtraAnchorsTrainOnlyWhereTheShapeFits) {
   EXPECT_EQ(internal::assign_positives(truth, c, head_sizes(c), g).size(), 1u);
 }
 
+TEST(DetectorLoss, NeighbourCellsTrainTheTwoNearestCellsWithOffsetsPastTheirEdges) {
+  detect::NetworkConfig c = spaced_anchors(small_net(64, 32));
+  c.xy_scale = 2;
+  const double w = c.anchors[0].width, h = c.anchors[0].height;  // head 0 (stride 8), anchor 0
+  // Centre at cell (3, 2) of the 8 x 4 grid, a quarter of a cell from its left edge and a
+  // quarter from its bottom: the neighbours are the cell to the left and the one below.
+  const double cx = 3.25 * 8 - 0.5, cy = 2.75 * 8 - 0.5;
+  const std::vector<std::vector<io::YoloBox>> truth = {
+      {{core::ConeClass::kYellow, {cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2}}}};
+  LossGains g;
+  g.extra_anchor_iou = 0;
+  EXPECT_EQ(internal::assign_positives(truth, c, head_sizes(c), g).size(), 1u);
+  g.neighbour_cells = true;
+  const auto pos = internal::assign_positives(truth, c, head_sizes(c), g);
+  ASSERT_EQ(pos.size(), 3u);
+  const long W = 8;
+  const std::vector<std::tuple<long, float, float>> want = {// (cell index, tx, ty)
+                                                            {2 * W + 3, 0.25f, 0.75f},
+                                                            {2 * W + 2, 1.25f, 0.75f},
+                                                            {3 * W + 3, 0.25f, -0.25f}};
+  for (std::size_t i = 0; i < want.size(); ++i) {
+    SCOPED_TRACE("positive " + std::to_string(i));
+    EXPECT_EQ(pos[i].head, 0);
+    EXPECT_EQ(pos[i].index, std::get<0>(want[i]));
+    EXPECT_NEAR(pos[i].tx, std::get<1>(want[i]), 1e-5);
+    EXPECT_NEAR(pos[i].ty, std::get<2>(want[i]), 1e-5);
+    EXPECT_EQ(pos[i].cls, static_cast<long>(core::ConeClass::kYellow));
+  }
+  // YOLOv3's decoding cannot reach those offsets: no neighbours then.
+  detect::NetworkConfig narrow = c;
+  narrow.xy_scale = 1;
+  EXPECT_EQ(internal::assign_positives(truth, narrow, head_sizes(c), g).size(), 1u);
+  // At the image's edge the missing neighbour is left out.
+  const double ex = 0.25 * 8 - 0.5;
+  const std::vector<std::vector<io::YoloBox>> edge = {
+      {{core::ConeClass::kBlue, {ex - w / 2, cy - h / 2, ex + w / 2, cy + h / 2}}}};
+  EXPECT_EQ(internal::assign_positives(edge, c, head_sizes(c), g).size(), 2u);
+  // A cone's own cell stays its own when it is also the neighbour of a cone listed earlier
+  // (a row of far cones): the earlier cone's left neighbour is the later one's cell.
+  const std::vector<std::vector<io::YoloBox>> row = {
+      {truth[0][0],
+       {core::ConeClass::kBlue, {cx - 8 - w / 2, cy - h / 2, cx - 8 + w / 2, cy + h / 2}}}};
+  const auto in_row = internal::assign_positives(row, c, head_sizes(c), g);
+  ASSERT_EQ(in_row.size(), 5u);  // cell (2, 2) is the second cone's, not a neighbour of the first
+  for (const auto& q : in_row) {
+    if (q.index == 2 * W + 2) {
+      EXPECT_EQ(q.cls, static_cast<long>(core::ConeClass::kBlue));
+      EXPECT_NEAR(q.tx, 0.25f, 1e-5);
+    }
+  }
+
+  // All three cells predicting the cone exactly: the loss and its gradient vanish, and each
+  // cell decodes to the cone's box.
+  const int A = c.anchors_per_head, per = 5 + c.num_classes;
+  std::vector<torch::Tensor> heads;
+  for (int k = 0; k < c.num_heads; ++k) {
+    torch::Tensor t = torch::zeros(
+        {1, A, per, c.input_height / c.head_stride(k), c.input_width / c.head_stride(k)});
+    t.select(2, 4).fill_(-40);
+    heads.push_back(t);
+  }
+  const auto logit = [](double p) { return std::log(p / (1 - p)); };
+  for (const auto& q : pos) {
+    const long x = q.index % W, y = q.index / W;  // batch 0, anchor 0
+    auto cell = heads[0][0][0];
+    const double tx = logit((q.tx + 0.5) / 2), ty = logit((q.ty + 0.5) / 2);
+    cell[0][y][x] = tx;
+    cell[1][y][x] = ty;
+    cell[2][y][x] = q.tw;
+    cell[3][y][x] = q.th;
+    cell[4][y][x] = 40;
+    for (int k = 0; k < c.num_classes; ++k) cell[5 + k][y][x] = k == q.cls ? 40 : -40;
+    detect::BoxEncoding e;
+    e.tx = tx, e.ty = ty, e.tw = q.tw, e.th = q.th;
+    e.cell_x = static_cast<int>(x), e.cell_y = static_cast<int>(y);
+    const core::Box b = detect::decode_box(e, c.anchors[0], c.head_stride(0), c.xy_scale);
+    EXPECT_NEAR(b.x_min, truth[0][0].box.x_min, 1e-4);
+    EXPECT_NEAR(b.y_max, truth[0][0].box.y_max, 1e-4);
+  }
+  for (auto& t : heads) {
+    t = t.view({1, A * per, t.size(3), t.size(4)}).clone().set_requires_grad(true);
+  }
+  internal::LossTerms L = internal::yolo_loss(heads, truth, c, g);
+  L.total.backward();
+  EXPECT_LT(L.total.item<double>(), 1e-7);
+  EXPECT_LT(max_grad(heads), 1e-6);
+  EXPECT_LT(L.fg.item<double>(), 1e-9);
+  // Decoded as YOLOv3 would, the same outputs miss the neighbours' offsets: the x / y term
+  // is then positive.
+  EXPECT_GT(internal::yolo_loss(heads, truth, narrow, g).xy.item<double>(), 1e-3);
+}
+
 // --- training --------------------------------------------------------------------------
 
 eval::DetectionMetrics score(const fs::path& model, const fs::path& data) {
@@ -571,6 +663,20 @@ TEST(DetectorTraining, DarknetExportRunsTheSameInOpenCvDnn) {
   expect_same_detections(r.model, onnx.string() + ".onnx", data);
 }
 
+TEST(DetectorTraining, NeighbourCellsWidenTheDecodingAndTheExportsKeepIt) {
+  const fs::path data = write_dataset("neighbour_data", 4, 96, 64, 19);
+  DetectorTrainOptions o = quick_options(data, scratch("neighbour_run"), 96, 64);
+  o.epochs = 2;
+  o.gains.neighbour_cells = true;
+  const TrainResult r = train_detector(o, quiet);
+  EXPECT_EQ(detect::internal::load_model(r.model).net->config.xy_scale, 2.0);
+  const fs::path stem = scratch("neighbour_out") / "tiny";
+  detect::export_darknet(r.model, stem);
+  expect_same_detections(r.model, stem.string() + ".cfg", data);
+  detect::export_onnx(r.model, stem);
+  expect_same_detections(r.model, stem.string() + ".onnx", data);
+}
+
 TEST(DetectorTraining, AFourthHeadAtStrideFourTrainsAndExports) {
   // Every stage gets a head, the finest at stride 4 (network.num_heads), with anchors from
   // k-means for all four: the native network and both exports agree.
@@ -614,36 +720,41 @@ TEST(DetectorTraining, DarknetYoloLayersAreDecodedByOpenCv) {
       for (int a = 0; a < m.config.anchors_per_head; ++a) h->bias[a * 9 + 4] += 5.0;
     }
   }
-  const fs::path out = scratch("yolo_out");
-  const fs::path raised = out / "raised.pt";
-  detect::internal::save_model(m.net, {}, raised);
-  const fs::path stem = out / "v3";
-  detect::export_darknet(raised, stem, true);
-  ASSERT_TRUE(fs::exists(stem.string() + ".names"));
-  detect::DetectorOptions opt;
-  opt.score_threshold = 0.002;
-  opt.nms_iou_threshold = 1.0;
-  opt.max_detections = 5000;
-  detect::Detector native = detect::Detector::load(raised, opt);
-  detect::Detector dnn = detect::Detector::load(stem.string() + ".cfg", opt);
-  cv::Mat img = cv::imread((data / "images" / "2.png").string());
-  const auto a = native.detect(img), b = dnn.detect(img);
-  ASSERT_TRUE(a.ok() && b.ok());
-  ASSERT_GT(b->size(), 0u);
-  // Scores differ (logistic vs softmax classes), boxes and the winning class must not.
-  int twins = 0;
-  for (const auto& e : *b) {
-    for (const auto& d : *a) {
-      if (d.cone_class == e.cone_class && std::abs(d.box.x_min - e.box.x_min) < 0.05 &&
-          std::abs(d.box.y_min - e.box.y_min) < 0.05 &&
-          std::abs(d.box.x_max - e.box.x_max) < 0.05 &&
-          std::abs(d.box.y_max - e.box.y_max) < 0.05) {
-        ++twins;
-        break;
+  // Both decodings: YOLOv3's, and the wider one of Darknet's scale_x_y (xy_scale 2).
+  for (const double xy_scale : {1.0, 2.0}) {
+    SCOPED_TRACE("xy_scale " + std::to_string(xy_scale));
+    m.net->config.xy_scale = xy_scale;
+    const fs::path out = scratch("yolo_out_" + std::to_string(static_cast<int>(xy_scale)));
+    const fs::path raised = out / "raised.pt";
+    detect::internal::save_model(m.net, {}, raised);
+    const fs::path stem = out / "v3";
+    detect::export_darknet(raised, stem, true);
+    ASSERT_TRUE(fs::exists(stem.string() + ".names"));
+    detect::DetectorOptions opt;
+    opt.score_threshold = 0.002;
+    opt.nms_iou_threshold = 1.0;
+    opt.max_detections = 5000;
+    detect::Detector native = detect::Detector::load(raised, opt);
+    detect::Detector dnn = detect::Detector::load(stem.string() + ".cfg", opt);
+    cv::Mat img = cv::imread((data / "images" / "2.png").string());
+    const auto a = native.detect(img), b = dnn.detect(img);
+    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_GT(b->size(), 0u);
+    // Scores differ (logistic vs softmax classes), boxes and the winning class must not.
+    int twins = 0;
+    for (const auto& e : *b) {
+      for (const auto& d : *a) {
+        if (d.cone_class == e.cone_class && std::abs(d.box.x_min - e.box.x_min) < 0.05 &&
+            std::abs(d.box.y_min - e.box.y_min) < 0.05 &&
+            std::abs(d.box.x_max - e.box.x_max) < 0.05 &&
+            std::abs(d.box.y_max - e.box.y_max) < 0.05) {
+          ++twins;
+          break;
+        }
       }
     }
+    EXPECT_GE(twins, static_cast<int>(0.95 * b->size())) << b->size() << " opencv detections";
   }
-  EXPECT_GE(twins, static_cast<int>(0.95 * b->size())) << b->size() << " opencv detections";
 }
 
 // --- bad input ---------------------------------------------------------------------------
@@ -712,13 +823,21 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_NE(error_of("network: {preset: huge}\n").find("'network.preset'"), std::string::npos);
   EXPECT_NE(error_of("batch_size: many\n").find("'batch_size': wrong type"), std::string::npos);
   EXPECT_NE(error_of("ema_decay: 1.5\n").find("'ema_decay': must be in [0, 1)"), std::string::npos);
-  EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny}\nloss: {cls: 2, iou: 0.4}\n"), "no error");
+  EXPECT_NE(error_of("loss: {neighbour_cells: maybe}\n").find("'loss.neighbour_cells': wrong type"),
+            std::string::npos);
+  EXPECT_NE(error_of("network: {xy_scale: 0.5}\n").find("xy_scale: must be in [1, 3]"),
+            std::string::npos);
+  EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny, xy_scale: 2}\n"
+                     "loss: {cls: 2, iou: 0.4, neighbour_cells: true}\n"),
+            "no error");
   DetectorTrainOptions o;
   load_train_config(dir / "c.yaml", o);
   EXPECT_EQ(o.epochs, 3);
   EXPECT_EQ(o.network.name, "tiny");
+  EXPECT_EQ(o.network.xy_scale, 2);
   EXPECT_EQ(o.gains.cls, 2);
   EXPECT_EQ(o.gains.iou, 0.4);
+  EXPECT_TRUE(o.gains.neighbour_cells);
   // The head count may change without anchors (k-means fills them), but not past the stages.
   EXPECT_EQ(error_of("network: {preset: compact, num_heads: 4, anchors_per_head: 2}\n"),
             "no error");

@@ -19,18 +19,21 @@ struct Detection {
 };
 
 /// YOLOv3 regression targets of one box for one anchor at one grid cell:
-/// centre = (sigmoid(tx) + cell) * stride, size = anchor * exp(tw).
+/// centre = (s * sigmoid(tx) - (s - 1) / 2 + cell) * stride, size = anchor * exp(tw), with s
+/// the network's `xy_scale` (1 = YOLOv3).
 struct BoxEncoding {
   double tx = 0, ty = 0, tw = 0, th = 0;
   int cell_x = 0, cell_y = 0;
 };
 
 /// Encodes a box (pixel edges) for an anchor on a grid of `stride` px. The cell is the one that
-/// holds the box centre. Precondition: box and anchor sizes > 0.
-BoxEncoding encode_box(const core::Box& box, const BoxSize& anchor, double stride);
+/// holds the box centre. Precondition: box and anchor sizes > 0, xy_scale >= 1.
+BoxEncoding encode_box(const core::Box& box, const BoxSize& anchor, double stride,
+                       double xy_scale = 1.0);
 
-/// Inverse of encode_box.
-core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride);
+/// Inverse of encode_box (any cell: with xy_scale > 1 a cell reaches past its own edges).
+core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride,
+                     double xy_scale = 1.0);
 
 /// Greedy non-maximum suppression: boxes by descending score; a box is dropped when its IoU
 /// with a kept box reaches `iou_threshold` (the paper drops overlapping, occluded cones on

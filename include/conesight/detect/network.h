@@ -7,7 +7,8 @@
 ///
 /// Head output layout (identical to Darknet's [yolo] layer input): for anchor a of a head,
 /// channels a*(5+C) .. a*(5+C)+4+C hold tx, ty, tw, th, objectness, then C class logits;
-/// centre = (sigmoid(t) + cell) * stride, size = anchor * exp(t) (detect/boxes.h).
+/// centre = (xy_scale * sigmoid(t) - (xy_scale - 1) / 2 + cell) * stride, size = anchor *
+/// exp(t) (detect/boxes.h; xy_scale 1 is YOLOv3's decoding).
 
 #include <nlohmann/json.hpp>
 #include <string>
@@ -41,6 +42,10 @@ struct NetworkConfig {
   int input_width = 800;   ///< training and benchmark input, px (any multiple of max_stride()
   int input_height = 320;  ///< works at inference: the network is fully convolutional)
   double leaky_slope = 0.1;
+  /// Range of a cell's centre offset: xy_scale * sigmoid(t) - (xy_scale - 1) / 2, so 1 gives
+  /// YOLOv3's (0, 1) and 2 gives (-0.5, 1.5) (Darknet's `scale_x_y`; YOLOv5's decoding), which
+  /// lets the cells next to a cone's own predict it too (`LossGains::neighbour_cells`). In [1, 3].
+  double xy_scale = 1.0;
 
   /// Empty when valid, otherwise what is wrong (e.g. "stages: need at least num_heads (3)").
   std::string validate() const;

@@ -36,6 +36,11 @@ struct LossGains {
   /// 2020: IoU less the centres' distance and the aspects' mismatch) between each positive's
   /// predicted box and its cone, the overlap the evaluation scores. 0 = off (the paper's loss).
   double iou = 0;
+  /// Not the paper's rule (YOLOv5's): each cone also trains the same anchors at the two
+  /// neighbouring cells nearest its centre, one beside and one above or below, so that three
+  /// cells learn it. Their centre offsets lie in (-0.5, 1.5), so training sets the network's
+  /// `xy_scale` to 2 (detect::NetworkConfig) when it is lower.
+  bool neighbour_cells = false;
 };
 
 struct DetectorTrainOptions : TrainLoopOptions {
