@@ -36,6 +36,7 @@ loss:                      # the paper's five-term loss: gains of each term
   ignore_iou: 0.5          # predicted boxes overlapping a cone this much are not background
   extra_anchor_iou: 0.2    # besides its best anchor a cone trains every anchor fitting it this well
   neighbour_cells: false   # not the paper's: also the 2 cells nearest its centre (sets xy_scale 2)
+  iou_objectness: false    # not the paper's: a positive's objectness target is its box's IoU, not 1
 augment:
   enabled: true
   scale_min: 0.6

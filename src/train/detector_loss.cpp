@@ -82,6 +82,18 @@ torch::Tensor decode_offset(const torch::Tensor& t, double xy_scale) {
   return xy_scale == 1 ? torch::sigmoid(t) : xy_scale * torch::sigmoid(t) - (xy_scale - 1) / 2;
 }
 
+torch::Tensor box_iou(const torch::Tensor& a, const torch::Tensor& b) {
+  const torch::Tensor overlap = (torch::min(a.narrow(1, 0, 2) + a.narrow(1, 2, 2) / 2,
+                                            b.narrow(1, 0, 2) + b.narrow(1, 2, 2) / 2) -
+                                 torch::max(a.narrow(1, 0, 2) - a.narrow(1, 2, 2) / 2,
+                                            b.narrow(1, 0, 2) - b.narrow(1, 2, 2) / 2))
+                                    .clamp_min(0);
+  const torch::Tensor inter = overlap.select(1, 0) * overlap.select(1, 1);
+  const torch::Tensor area_a = a.select(1, 2) * a.select(1, 3);
+  const torch::Tensor area_b = b.select(1, 2) * b.select(1, 3);
+  return inter / (area_a + area_b - inter + 1e-9);
+}
+
 torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth) {
   constexpr double kEps = 1e-9;
   const auto corners = [](const torch::Tensor& b) {
@@ -203,14 +215,19 @@ LossTerms yolo_loss(const std::vector<torch::Tensor>& heads,
     const torch::Tensor offset = decode_offset(pp.narrow(1, 0, 2), cfg.xy_scale);
     L.xy = torch::mse_loss(offset, txy) * 2;  // MSE x + MSE y
     L.wh = torch::mse_loss(pp.narrow(1, 2, 2), twh) * 2;
-    L.fg = torch::binary_cross_entropy_with_logits(pp.select(1, 4), torch::ones({P}));
-    L.cls = torch::cross_entropy_loss(pp.narrow(1, 5, C), tcl);
     // Both boxes in cells of the positive's own cell: the offset and the anchor's size in
     // cells, as the decoder builds them (CIoU does not depend on the unit).
     const torch::Tensor awh = torch::tensor(anchor_wh).view({P, 2});
     const torch::Tensor pred_box =
         torch::cat({offset, awh * torch::exp(pp.narrow(1, 2, 2).clamp(-8, 8))}, 1);
     const torch::Tensor truth_box = torch::cat({txy, awh * torch::exp(twh)}, 1);
+    torch::Tensor fg_target = torch::ones({P});
+    if (g.iou_objectness) {
+      torch::NoGradGuard no_grad;
+      fg_target = box_iou(pred_box, truth_box).clamp(0, 1);
+    }
+    L.fg = torch::binary_cross_entropy_with_logits(pp.select(1, 4), fg_target);
+    L.cls = torch::cross_entropy_loss(pp.narrow(1, 5, C), tcl);
     L.iou = (1 - complete_iou(pred_box, truth_box)).mean();
   } else {
     L.xy = L.wh = L.fg = L.cls = L.iou = zero;

@@ -50,6 +50,9 @@ struct LossTerms {
 /// In (-1.5, 1]; 1 only for equal boxes. Widths and heights must be > 0.
 torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth);
 
+/// IoU of each row's boxes, [N, 4] as (centre x, centre y, width, height) in one unit.
+torch::Tensor box_iou(const torch::Tensor& a, const torch::Tensor& b);
+
 /// The centre offsets in cells that raw x / y outputs decode to: xy_scale * sigmoid(t) -
 /// (xy_scale - 1) / 2 (detect::decode_box).
 torch::Tensor decode_offset(const torch::Tensor& t, double xy_scale);

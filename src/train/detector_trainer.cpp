@@ -331,7 +331,8 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                           {"iou", o.gains.iou},
                           {"ignore_iou", o.gains.ignore_iou},
                           {"extra_anchor_iou", o.gains.extra_anchor_iou},
-                          {"neighbour_cells", o.gains.neighbour_cells}}},
+                          {"neighbour_cells", o.gains.neighbour_cells},
+                          {"iou_objectness", o.gains.iou_objectness}}},
                         {"anchor_min_height_px", o.anchor_min_height_px},
                         {"ema_decay", o.ema_decay},
                         {"augment", o.augment.enabled},
@@ -541,8 +542,9 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
     } else if (key == "loss") {
       for (const auto& lk : v) {
         const std::string k = lk.first.as<std::string>(), full = "loss." + k;
-        if (k == "neighbour_cells") {
-          o.gains.neighbour_cells = yaml_scalar<bool>(lk.second, f, full);
+        if (k == "neighbour_cells" || k == "iou_objectness") {
+          (k == "neighbour_cells" ? o.gains.neighbour_cells : o.gains.iou_objectness) =
+              yaml_scalar<bool>(lk.second, f, full);
           continue;
         }
         const double x = yaml_scalar<double>(lk.second, f, full);

@@ -265,6 +265,44 @@ TEST(DetectorLoss, IouTermVanishesAtAPerfectPredictionAndPullsAMovedBoxBack) {
   }
 }
 
+TEST(DetectorLoss, IouObjectnessTargetsEachBoxsOverlap) {
+  const detect::NetworkConfig c = small_net(64, 32);
+  LossGains g{0, 0, 1, 0, 0, 0.5, 0};  // the foreground term alone
+  g.iou_objectness = true;
+  PerfectHeads p = perfect(c);
+  internal::LossTerms L = internal::yolo_loss(p.heads, p.truth, c, g);
+  L.total.backward();
+  EXPECT_LT(L.total.item<double>(), 1e-7);  // perfect boxes: target 1, met
+  EXPECT_LT(max_grad(p.heads), 1e-6);
+  // Every box twice as wide (log ratio + ln 2): IoU 0.5, so a confident objectness is pushed
+  // down towards it, and only through the objectness channel.
+  PerfectHeads wide = perfect(c);
+  {
+    torch::NoGradGuard ng;
+    for (auto& t : wide.heads) {
+      for (int a = 0; a < c.anchors_per_head; ++a)
+        t.select(1, a * (5 + c.num_classes) + 2).add_(std::log(2.0));
+    }
+  }
+  internal::LossTerms W = internal::yolo_loss(wide.heads, wide.truth, c, g);
+  W.total.backward();
+  // BCE(sigmoid(40), 0.5) = 40 * 0.5 + log(1 + e^-40) per positive.
+  EXPECT_NEAR(W.fg.item<double>(), 20.0, 1e-3);
+  double obj_grad = 0, box_grad = 0;
+  for (const auto& t : wide.heads) {
+    for (int a = 0; a < c.anchors_per_head; ++a) {
+      const int base = a * (5 + c.num_classes);
+      obj_grad += t.grad().select(1, base + 4).sum().item<double>();
+      box_grad += t.grad().narrow(1, base, 4).abs().sum().item<double>();
+    }
+  }
+  EXPECT_GT(obj_grad, 0.1);  // gradient descent lowers the logit
+  EXPECT_EQ(box_grad, 0);    // the target carries no gradient to the box
+  // The paper's target (1) sees nothing wrong with the same objectness.
+  g.iou_objectness = false;
+  EXPECT_LT(internal::yolo_loss(wide.heads, wide.truth, c, g).fg.item<double>(), 1e-9);
+}
+
 // Anchors growing by 1.5x (neighbours' size IoU 0.44), except that anchor 2 is anchor 1
 // grown by 10 % (size IoU 0.83 with it).
 detect::NetworkConfig spaced_anchors(const detect::NetworkConfig& base) {
@@ -828,7 +866,7 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_NE(error_of("network: {xy_scale: 0.5}\n").find("xy_scale: must be in [1, 3]"),
             std::string::npos);
   EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny, xy_scale: 2}\n"
-                     "loss: {cls: 2, iou: 0.4, neighbour_cells: true}\n"),
+                     "loss: {cls: 2, iou: 0.4, neighbour_cells: true, iou_objectness: true}\n"),
             "no error");
   DetectorTrainOptions o;
   load_train_config(dir / "c.yaml", o);
@@ -838,6 +876,7 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_EQ(o.gains.cls, 2);
   EXPECT_EQ(o.gains.iou, 0.4);
   EXPECT_TRUE(o.gains.neighbour_cells);
+  EXPECT_TRUE(o.gains.iou_objectness);
   // The head count may change without anchors (k-means fills them), but not past the stages.
   EXPECT_EQ(error_of("network: {preset: compact, num_heads: 4, anchors_per_head: 2}\n"),
             "no error");

@@ -41,6 +41,10 @@ struct LossGains {
   /// cells learn it. Their centre offsets lie in (-0.5, 1.5), so training sets the network's
   /// `xy_scale` to 2 (detect::NetworkConfig) when it is lower.
   bool neighbour_cells = false;
+  /// Not the paper's target (YOLOv5's): the foreground term's target for each positive is the
+  /// IoU of its predicted box with its cone (no gradient through it) instead of 1, so that the
+  /// score ranks a well-placed box above a poorly placed one of the same cone.
+  bool iou_objectness = false;
 };
 
 struct DetectorTrainOptions : TrainLoopOptions {
