@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <set>
+#include <utility>
 
 #include "conesight/detect/boxes.h"
 
@@ -82,12 +83,20 @@ torch::Tensor decode_offset(const torch::Tensor& t, double xy_scale) {
   return xy_scale == 1 ? torch::sigmoid(t) : xy_scale * torch::sigmoid(t) - (xy_scale - 1) / 2;
 }
 
+namespace {
+
+// (min corner, max corner) of [N, 4] boxes given as (centre x, centre y, width, height).
+std::pair<torch::Tensor, torch::Tensor> corners(const torch::Tensor& b) {
+  const torch::Tensor half = b.narrow(1, 2, 2) / 2;
+  return {b.narrow(1, 0, 2) - half, b.narrow(1, 0, 2) + half};
+}
+
+}  // namespace
+
 torch::Tensor box_iou(const torch::Tensor& a, const torch::Tensor& b) {
-  const torch::Tensor overlap = (torch::min(a.narrow(1, 0, 2) + a.narrow(1, 2, 2) / 2,
-                                            b.narrow(1, 0, 2) + b.narrow(1, 2, 2) / 2) -
-                                 torch::max(a.narrow(1, 0, 2) - a.narrow(1, 2, 2) / 2,
-                                            b.narrow(1, 0, 2) - b.narrow(1, 2, 2) / 2))
-                                    .clamp_min(0);
+  const auto [a0, a1] = corners(a);
+  const auto [b0, b1] = corners(b);
+  const torch::Tensor overlap = (torch::min(a1, b1) - torch::max(a0, b0)).clamp_min(0);
   const torch::Tensor inter = overlap.select(1, 0) * overlap.select(1, 1);
   const torch::Tensor area_a = a.select(1, 2) * a.select(1, 3);
   const torch::Tensor area_b = b.select(1, 2) * b.select(1, 3);
@@ -96,17 +105,9 @@ torch::Tensor box_iou(const torch::Tensor& a, const torch::Tensor& b) {
 
 torch::Tensor complete_iou(const torch::Tensor& pred, const torch::Tensor& truth) {
   constexpr double kEps = 1e-9;
-  const auto corners = [](const torch::Tensor& b) {
-    const torch::Tensor half = b.narrow(1, 2, 2) / 2;
-    return std::pair{b.narrow(1, 0, 2) - half, b.narrow(1, 0, 2) + half};
-  };
   const auto [p0, p1] = corners(pred);
   const auto [t0, t1] = corners(truth);
-  const torch::Tensor overlap = (torch::min(p1, t1) - torch::max(p0, t0)).clamp_min(0);
-  const torch::Tensor inter = overlap.select(1, 0) * overlap.select(1, 1);
-  const torch::Tensor area_p = pred.select(1, 2) * pred.select(1, 3);
-  const torch::Tensor area_t = truth.select(1, 2) * truth.select(1, 3);
-  const torch::Tensor iou = inter / (area_p + area_t - inter + kEps);
+  const torch::Tensor iou = box_iou(pred, truth);
   const torch::Tensor enclosing = torch::max(p1, t1) - torch::min(p0, t0);
   const torch::Tensor diagonal2 = enclosing.pow(2).sum(1) + kEps;
   const torch::Tensor distance2 = (pred.narrow(1, 0, 2) - truth.narrow(1, 0, 2)).pow(2).sum(1);
