@@ -80,7 +80,8 @@ std::vector<Positive> assign_positives(const std::vector<std::vector<io::YoloBox
 }
 
 torch::Tensor decode_offset(const torch::Tensor& t, double xy_scale) {
-  return xy_scale == 1 ? torch::sigmoid(t) : xy_scale * torch::sigmoid(t) - (xy_scale - 1) / 2;
+  // At xy_scale 1 this is sigmoid(t) exactly (x * 1 and x - 0 round to x).
+  return xy_scale * torch::sigmoid(t) - (xy_scale - 1) / 2;
 }
 
 namespace {

@@ -542,9 +542,12 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
     } else if (key == "loss") {
       for (const auto& lk : v) {
         const std::string k = lk.first.as<std::string>(), full = "loss." + k;
-        if (k == "neighbour_cells" || k == "iou_objectness") {
-          (k == "neighbour_cells" ? o.gains.neighbour_cells : o.gains.iou_objectness) =
-              yaml_scalar<bool>(lk.second, f, full);
+        if (k == "neighbour_cells") {
+          o.gains.neighbour_cells = yaml_scalar<bool>(lk.second, f, full);
+          continue;
+        }
+        if (k == "iou_objectness") {
+          o.gains.iou_objectness = yaml_scalar<bool>(lk.second, f, full);
           continue;
         }
         const double x = yaml_scalar<double>(lk.second, f, full);
