@@ -18,9 +18,15 @@ namespace {
 namespace fs = std::filesystem;
 using conesight::detect::Detector;
 
-// A preset, or "compact_four_heads": compact with a fourth head at stride 4 (the training
-// configuration's network.num_heads: 4). Only the anchors' count changes the cost.
+// A preset, "compact_four_heads": compact with a fourth head at stride 4 (the training
+// configuration's network.num_heads: 4; only the anchors' count changes the cost), or
+// "compact_neck3": compact with three neck convolutions per head (network.neck_convs: 3).
 conesight::detect::NetworkConfig network_for(const std::string& name) {
+  if (name == "compact_neck3") {
+    conesight::detect::NetworkConfig c = conesight::detect::compact_network();
+    c.neck_convs = 3;
+    return c;
+  }
   if (name != "compact_four_heads") return conesight::detect::network_preset(name);
   conesight::detect::NetworkConfig c = conesight::detect::compact_network();
   c.num_heads = 4;
@@ -104,6 +110,11 @@ BENCHMARK_CAPTURE(BM_Detector, compact_libtorch_1_thread, std::string("compact")
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_Detector, compact_four_heads_libtorch, std::string("compact_four_heads"),
+                  std::string("libtorch"))
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Detector, compact_neck3_libtorch, std::string("compact_neck3"),
                   std::string("libtorch"))
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
