@@ -175,11 +175,16 @@ split() {  # name pattern...
 }
 finetune() {  # run_dir held_out_name
   local run=$1 held=$2
-  # Four of the data stage's synthetic sets ride along (two skidpad recordings, with small
-  # and large orange cones, an autocross, the EUFS map): fine-tuned on real runs alone the
-  # model forgot the small orange cones those runs lack (held-out skidpad AP 0.004).
+  # Six synthetic sets ride along: fine-tuned on real runs alone the model forgot the small
+  # orange cones those runs lack (held-out skidpad AP 0.004). Two skidpad recordings of the
+  # data stage (rule cones, small and large orange), two of stage 3's (half of their orange
+  # cones traffic cones, as the real set's are: held-out skidpad 0.601 -> 0.623 / 0.595 ->
+  # 0.652 over two seeds, docs/detector.md), an autocross and the EUFS map.
   local synthetic=()
-  for seed in 101 109 102 106; do synthetic+=(--data "$work/prepared/train-stereo-$seed"); done
+  for set in train-stereo-101 train-stereo-109 orange-stereo-141 orange-stereo-143 \
+    train-stereo-102 train-stereo-106; do
+    synthetic+=(--data "$work/prepared/$set")
+  done
   train_run "$work/$run" --init "$root/models/detector/compact.pt" \
     --data "$work/real/$held-train-prepared" "${synthetic[@]}" --val "$work/real/$held-prepared" \
     --val-min-height 8 --epochs 24 --batch 8 --learning-rate 5e-4 --seed 2 --threads 2
