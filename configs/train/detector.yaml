@@ -54,3 +54,4 @@ augment:
   max_distractors: 6         # ... 1 to this many per image (the recipe's stage 3: 0.25)
   haze_probability: 0        # blend toward a bright airlight, most at the top row (far cones)
   haze_strength: 0.45        # ... with at most this weight
+  mosaic_probability: 0      # 2x2 mosaic of four training images' random crops (YOLOv4's)

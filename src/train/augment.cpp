@@ -15,7 +15,7 @@ std::string AugmentOptions::validate() const {
   auto prob = [](double p) { return p >= 0 && p <= 1; };
   if (!prob(flip_probability) || !prob(blur_probability) || !prob(noise_probability) ||
       !prob(jpeg_probability) || !prob(occlusion_probability) || !prob(distractor_probability) ||
-      !prob(haze_probability)) {
+      !prob(haze_probability) || !prob(mosaic_probability)) {
     return "probabilities must be in 0..1";
   }
   if (!(hue_shift_deg >= 0 && hue_shift_deg <= 20)) {
@@ -287,6 +287,30 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
     if (o.haze_probability > 0 && rng.bernoulli(o.haze_probability)) add_haze(out.image, o, rng);
     augment_photometric(out.image, o, rng);
     if (rng.bernoulli(o.occlusion_probability)) occlude(out.image, out.boxes, rng);
+  }
+  return out;
+}
+
+AugmentedSample augment_mosaic(const std::array<cv::Mat, 4>& images,
+                               const std::array<std::vector<io::YoloBox>, 4>& boxes, int out_w,
+                               int out_h, const AugmentOptions& o, core::Rng& rng) {
+  // The cut stays in the middle half so that no rectangle is a sliver a cone cannot fit in.
+  const int cx = rng.uniform_int(out_w / 4, out_w - out_w / 4);
+  const int cy = rng.uniform_int(out_h / 4, out_h - out_h / 4);
+  const cv::Rect cells[4] = {{0, 0, cx, cy},
+                             {cx, 0, out_w - cx, cy},
+                             {0, cy, cx, out_h - cy},
+                             {cx, cy, out_w - cx, out_h - cy}};
+  AugmentedSample out;
+  out.image = cv::Mat(out_h, out_w, CV_8UC3);
+  for (int k = 0; k < 4; ++k) {
+    const cv::Rect& r = cells[k];
+    AugmentedSample part = augment(images[k], boxes[k], r.width, r.height, o, rng);
+    part.image.copyTo(out.image(r));
+    for (auto& b : part.boxes) {
+      b.box = {b.box.x_min + r.x, b.box.y_min + r.y, b.box.x_max + r.x, b.box.y_max + r.y};
+      out.boxes.push_back(b);
+    }
   }
   return out;
 }

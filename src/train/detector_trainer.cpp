@@ -1,6 +1,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -214,6 +215,27 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
   return ev.compute();
 }
 
+/// A mosaic of `first` and three more training samples drawn by `rng`. A sample that fails to
+/// load is skipped with a message and `first` stands in for it, so one bad file does not stop
+/// a run (the plain path skips it the same way).
+AugmentedSample mosaic_sample(const Data& train, const io::YoloSample& first, int n,
+                              const detect::NetworkConfig& cfg, const AugmentOptions& o,
+                              core::Rng& rng, const std::function<void(const std::string&)>& log) {
+  std::array<cv::Mat, 4> images{first.image, first.image, first.image, first.image};
+  std::array<std::vector<io::YoloBox>, 4> boxes{first.boxes, first.boxes, first.boxes, first.boxes};
+  for (int k = 1; k < 4; ++k) {
+    const SampleRef& ref = train.samples[static_cast<std::size_t>(rng.uniform_int(0, n - 1))];
+    auto s = io::load_yolo_sample(train.sets[ref.dataset], ref.index);
+    if (!s) {
+      log("skipping: " + s.error().message);
+      continue;
+    }
+    images[k] = s->image;
+    boxes[k] = std::move(s->boxes);
+  }
+  return augment_mosaic(images, boxes, cfg.input_width, cfg.input_height, o, rng);
+}
+
 }  // namespace
 
 void write_untrained_model(const detect::NetworkConfig& network, std::uint64_t seed,
@@ -337,7 +359,8 @@ TrainResult train_detector(const DetectorTrainOptions& o,
                         {"ema_decay", o.ema_decay},
                         {"augment", o.augment.enabled},
                         {"augment_distractor_probability", o.augment.distractor_probability},
-                        {"augment_haze_probability", o.augment.haze_probability}};
+                        {"augment_haze_probability", o.augment.haze_probability},
+                        {"augment_mosaic_probability", o.augment.mosaic_probability}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
     std::ofstream(o.out / "options.json") << j.dump(2);
@@ -373,8 +396,13 @@ TrainResult train_detector(const DetectorTrainOptions& o,
         }
         core::Rng rng(core::Rng::derive(o.seed, static_cast<std::uint64_t>(epoch),
                                         static_cast<std::uint64_t>(si)));
-        AugmentedSample a =
-            augment(s->image, s->boxes, cfg.input_width, cfg.input_height, o.augment, rng);
+        AugmentedSample a;
+        if (o.augment.enabled && o.augment.mosaic_probability > 0 &&
+            rng.bernoulli(o.augment.mosaic_probability)) {
+          a = mosaic_sample(train, *s, n, cfg, o.augment, rng, log);
+        } else {
+          a = augment(s->image, s->boxes, cfg.input_width, cfg.input_height, o.augment, rng);
+        }
         images.push_back(a.image);
         truth.push_back(std::move(a.boxes));
       }
@@ -607,6 +635,8 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           a.haze_probability = yaml_scalar<double>(ak.second, f, full);
         else if (k == "haze_strength")
           a.haze_strength = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "mosaic_probability")
+          a.mosaic_probability = yaml_scalar<double>(ak.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }

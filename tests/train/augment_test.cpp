@@ -1,11 +1,14 @@
 // Scope: train — the distractor augmentation: it draws on the image but never on a cone's box,
 // repeats with the seed, is off by default without changing the random stream, and its
-// options are validated; the haze: more at the top than at the bottom, hue kept, off by default.
+// options are validated; the haze: more at the top than at the bottom, hue kept, off by default;
+// the mosaic: each of its four rectangles holds its own image's pixels and boxes, boxes cut off
+// by a rectangle's edge go, it repeats with the seed, its probability is validated.
 #include "conesight/train/augment.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -157,6 +160,82 @@ TEST(Haze, TakesContrastFromTheTopRowsAndKeepsTheBottomAndTheHue) {
   o.haze_strength = 0.45;
   o.haze_probability = -0.1;
   EXPECT_NE(o.validate().find("probabilities"), std::string::npos);
+}
+
+// A uniformly coloured 800x320 image with a cone box of `cls` at (20, 20)-(50, 70), which fits
+// in every mosaic rectangle, and one at x 700..740, beyond every top-left crop a rectangle
+// (at most 600 px wide) can show.
+cv::Mat plain(core::ConeClass cls, const cv::Scalar& colour, std::vector<io::YoloBox>& boxes) {
+  boxes = {{cls, {20, 20, 50, 70}}, {cls, {700, 100, 740, 160}}};
+  return cv::Mat(320, 800, CV_8UC3, colour);
+}
+
+TEST(Mosaic, EachRectangleHoldsItsOwnImageAndBoxes) {
+  const core::ConeClass cls[4] = {core::ConeClass::kBlue, core::ConeClass::kYellow,
+                                  core::ConeClass::kOrange, core::ConeClass::kLargeOrange};
+  const cv::Scalar colour[4] = {{200, 0, 0}, {0, 200, 200}, {0, 100, 250}, {50, 50, 50}};
+  std::array<cv::Mat, 4> images;
+  std::array<std::vector<io::YoloBox>, 4> boxes;
+  for (int k = 0; k < 4; ++k) images[k] = plain(cls[k], colour[k], boxes[k]);
+  AugmentOptions o;
+  EXPECT_EQ(o.mosaic_probability, 0);
+  o.enabled = false;  // each rectangle then shows its image's top-left corner, unchanged
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    core::Rng rng(seed);
+    const AugmentedSample m = augment_mosaic(images, boxes, 800, 320, o, rng);
+    ASSERT_EQ(m.image.size(), cv::Size(800, 320));
+    ASSERT_EQ(m.boxes.size(), 4u) << "seed " << seed;  // the far-right boxes are cut off
+    // The rectangles' origins, read back from the pixels: where image 3's colour starts.
+    int cx = 0, cy = 0;
+    while (cx < 800 && m.image.at<cv::Vec3b>(319, cx) != cv::Vec3b(50, 50, 50)) ++cx;
+    while (cy < 320 && m.image.at<cv::Vec3b>(cy, 799) != cv::Vec3b(50, 50, 50)) ++cy;
+    EXPECT_GE(cx, 200);
+    EXPECT_LE(cx, 600);
+    EXPECT_GE(cy, 80);
+    EXPECT_LE(cy, 240);
+    const cv::Point origin[4] = {{0, 0}, {cx, 0}, {0, cy}, {cx, cy}};
+    for (int k = 0; k < 4; ++k) {
+      const io::YoloBox& b = m.boxes[k];
+      EXPECT_EQ(b.cone_class, cls[k]) << "seed " << seed;
+      EXPECT_DOUBLE_EQ(b.box.x_min, origin[k].x + 20.0);
+      EXPECT_DOUBLE_EQ(b.box.y_min, origin[k].y + 20.0);
+      EXPECT_DOUBLE_EQ(b.box.x_max, origin[k].x + 50.0);
+      EXPECT_DOUBLE_EQ(b.box.y_max, origin[k].y + 70.0);
+      const cv::Vec3b c = m.image.at<cv::Vec3b>(origin[k].y + 45, origin[k].x + 35);
+      EXPECT_EQ(cv::Scalar(c[0], c[1], c[2]), colour[k]) << "seed " << seed << " part " << k;
+    }
+  }
+}
+
+TEST(Mosaic, RepeatsWithTheSeedAndKeepsBoxesInTheImage) {
+  std::array<cv::Mat, 4> images;
+  std::array<std::vector<io::YoloBox>, 4> boxes;
+  for (int k = 0; k < 4; ++k) images[k] = scene(boxes[k]);
+  const AugmentOptions o;
+  auto run = [&](std::uint64_t seed) {
+    core::Rng rng(seed);
+    return augment_mosaic(images, boxes, 800, 320, o, rng);
+  };
+  const AugmentedSample a = run(3), b = run(3), c = run(4);
+  EXPECT_EQ(cv::norm(a.image, b.image, cv::NORM_L1), 0);
+  ASSERT_EQ(a.boxes.size(), b.boxes.size());
+  for (std::size_t i = 0; i < a.boxes.size(); ++i) {
+    EXPECT_EQ(a.boxes[i].box.x_min, b.boxes[i].box.x_min);
+    EXPECT_EQ(a.boxes[i].box.y_max, b.boxes[i].box.y_max);
+  }
+  EXPECT_GT(cv::norm(a.image, c.image, cv::NORM_L1), 0);
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    for (const auto& x : run(seed).boxes) {
+      EXPECT_GE(x.box.x_min, -0.5);
+      EXPECT_GE(x.box.y_min, -0.5);
+      EXPECT_LE(x.box.x_max, 799.5);
+      EXPECT_LE(x.box.y_max, 319.5);
+      EXPECT_GE(x.box.height(), o.min_box_height_px);
+    }
+  }
+  AugmentOptions bad;
+  bad.mosaic_probability = 1.5;
+  EXPECT_NE(bad.validate().find("probabilities"), std::string::npos);
 }
 
 }  // namespace

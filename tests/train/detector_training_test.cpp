@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -577,6 +578,30 @@ TEST(DetectorTraining, SameSeedSameRunAndResumeContinuesExactly) {
   EXPECT_EQ(rows, 4);
 }
 
+TEST(DetectorTraining, MosaicRunsRepeatWithTheSeedAndDifferFromPlainOnes) {
+  const fs::path data = write_dataset("mosaic_data", 6, 96, 64, 9);
+  DetectorTrainOptions a = quick_options(data, scratch("mosaic_a"), 96, 64);
+  a.augment.enabled = true;
+  a.augment.mosaic_probability = 1;
+  const TrainResult ra = train_detector(a, quiet);
+  DetectorTrainOptions a2 = a;
+  a2.out = scratch("mosaic_a2");
+  const TrainResult ra2 = train_detector(a2, quiet);
+  ASSERT_EQ(ra.epochs.size(), 3u);
+  ASSERT_EQ(ra2.epochs.size(), 3u);
+  EXPECT_DOUBLE_EQ(ra.epochs[2].loss, ra2.epochs[2].loss);
+  EXPECT_TRUE(std::isfinite(ra.epochs[2].loss));
+  DetectorTrainOptions plain = a;
+  plain.out = scratch("mosaic_plain");
+  plain.augment.mosaic_probability = 0;
+  const TrainResult rp = train_detector(plain, quiet);
+  ASSERT_EQ(rp.epochs.size(), 3u);
+  EXPECT_NE(ra.epochs[0].loss, rp.epochs[0].loss);
+  std::ifstream in(a.out / "options.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("augment_mosaic_probability").get<double>(), 1.0);
+}
+
 // --- the weights' moving average -----------------------------------------------------------
 
 TEST(WeightAverage, BlendsParametersAndStatisticsAndRampsItsDecay) {
@@ -864,6 +889,8 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
   EXPECT_NE(error_of("loss: {neighbour_cells: maybe}\n").find("'loss.neighbour_cells': wrong type"),
             std::string::npos);
   EXPECT_NE(error_of("network: {xy_scale: 0.5}\n").find("xy_scale: must be in [1, 3]"),
+            std::string::npos);
+  EXPECT_NE(error_of("augment: {mosaic_probability: 2}\n").find("'augment': probabilities"),
             std::string::npos);
   EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny, xy_scale: 2}\n"
                      "loss: {cls: 2, iou: 0.4, neighbour_cells: true, iou_objectness: true}\n"),

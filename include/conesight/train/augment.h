@@ -5,6 +5,7 @@
 /// yellow yellow), blur, sensor noise, JPEG artefacts and partial occlusion. Deterministic:
 /// the same Rng state gives the same output.
 
+#include <array>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -40,6 +41,11 @@ struct AugmentOptions {
   /// are pale pink); near ones keep theirs. 0 (the default) leaves the random stream as it was.
   double haze_probability = 0;
   double haze_strength = 0.45;  ///< largest blend weight, at the top row, in [0, 1)
+  /// Per image: a 2x2 mosaic of four training images instead of one (augment_mosaic; YOLOv4's
+  /// mosaic), so that a batch shows four scenes' backgrounds around the cones, at the cones'
+  /// own scale. Drawn by the trainer, which picks the other three images. 0 (the default)
+  /// leaves the random stream as it was.
+  double mosaic_probability = 0;
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
   double min_visible_fraction = 0.4;
   double min_box_height_px = 2.5;
@@ -57,6 +63,16 @@ struct AugmentedSample {
 /// options.enabled false: no change but padding/cropping at the top-left (validation).
 AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& boxes, int out_width,
                         int out_height, const AugmentOptions& options, core::Rng& rng);
+
+/// A 2x2 mosaic: the out_width x out_height canvas is cut at a random point (in the middle half
+/// of each axis) into four rectangles, and rectangle k (top-left, top-right, bottom-left,
+/// bottom-right) is augment() of images[k] with boxes[k] at that rectangle's size, so each shows
+/// a random crop of its image at the usual zoom and photometry. Boxes are clipped to their own
+/// rectangle by augment()'s rule (kept when at least min_visible_fraction of them is in it).
+/// Deterministic in `rng`. mosaic_probability is not read here.
+AugmentedSample augment_mosaic(const std::array<cv::Mat, 4>& images,
+                               const std::array<std::vector<io::YoloBox>, 4>& boxes, int out_width,
+                               int out_height, const AugmentOptions& options, core::Rng& rng);
 
 /// Draws 1..options.max_distractors random non-cone things on `image` (BGR 8-bit): overlay
 /// curves and text in cone colours among others, filled ellipses, rectangles and irregular
