@@ -218,9 +218,10 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
 /// A mosaic of `first` and three more training samples drawn by `rng`. A sample that fails to
 /// load is skipped with a message and `first` stands in for it, so one bad file does not stop
 /// a run (the plain path skips it the same way).
-AugmentedSample mosaic_sample(const Data& train, const io::YoloSample& first, int n,
+AugmentedSample mosaic_sample(const Data& train, const io::YoloSample& first,
                               const detect::NetworkConfig& cfg, const AugmentOptions& o,
                               core::Rng& rng, const std::function<void(const std::string&)>& log) {
+  const int n = static_cast<int>(train.samples.size());
   std::array<cv::Mat, 4> images{first.image, first.image, first.image, first.image};
   std::array<std::vector<io::YoloBox>, 4> boxes{first.boxes, first.boxes, first.boxes, first.boxes};
   for (int k = 1; k < 4; ++k) {
@@ -399,7 +400,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
         AugmentedSample a;
         if (o.augment.enabled && o.augment.mosaic_probability > 0 &&
             rng.bernoulli(o.augment.mosaic_probability)) {
-          a = mosaic_sample(train, *s, n, cfg, o.augment, rng, log);
+          a = mosaic_sample(train, *s, cfg, o.augment, rng, log);
         } else {
           a = augment(s->image, s->boxes, cfg.input_width, cfg.input_height, o.augment, rng);
         }
