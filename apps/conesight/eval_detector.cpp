@@ -205,7 +205,8 @@ void add_eval_detector_command(CLI::App& ev) {
                 "Share of a box's area the mask must cover for the box to be left out "
                 "(default 0.5)")
       ->check(CLI::Range(0.01, 1.0));
-  c->add_option("--threshold", f->threshold, "Operating score threshold (default 0.3)");
+  c->add_option("--threshold", f->threshold,
+                "Operating score threshold (default 0.5, detect.score_threshold)");
   c->add_option("--nms", f->nms, "NMS IoU threshold (default 0.3)");
   c->add_option("--box-fusion", f->box_fusion,
                 "Weighted NMS: each kept box is the score-weighted mean of the boxes it "

@@ -15,7 +15,7 @@ preprocess:
 detect:
   model: models/detector/compact.pt
   batch: true
-  score_threshold: 0.3
+  score_threshold: 0.5
   nms_iou_threshold: 0.3
   class_agnostic_nms: true
   box_fusion_iou: 0.4

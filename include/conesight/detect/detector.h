@@ -25,8 +25,10 @@ namespace conesight::detect {
 /// How detections are kept.
 struct DetectorOptions {
   /// Operating point: objectness x class probability, 0..1. The paper's choice of keeping
-  /// only confident cones; evaluation lowers it to trace the PR curve.
-  double score_threshold = 0.3;
+  /// only confident cones; evaluation lowers it to trace the PR curve. 0.5 chosen on the
+  /// synthetic validation recordings, the demo lap and the real set (docs/detector.md, "The
+  /// operating score"): against 0.3 a third fewer false cones for half a percent of recall.
+  double score_threshold = 0.5;
   /// Boxes overlapping a higher-scored one by this IoU are dropped. Low on purpose: the
   /// paper drops overlapping (occluded) cones, whose 3D estimate would be poor anyway.
   double nms_iou_threshold = 0.3;
