@@ -30,13 +30,16 @@ struct CameraIntrinsics {
 /// A pinhole camera with plumb_bob distortion. Immutable value type; cheap to copy.
 class CameraModel {
  public:
+  /// Placeholder with all-zero intrinsics (fails validate()); assign a real model before use.
   CameraModel() = default;
   /// Precondition: intrinsics.validate() is empty (throws std::invalid_argument otherwise).
   explicit CameraModel(const CameraIntrinsics& intrinsics);
 
+  /// The intrinsics this model was built from, unchanged.
   const CameraIntrinsics& intrinsics() const { return k_; }
-  int width() const { return k_.width; }
-  int height() const { return k_.height; }
+  int width() const { return k_.width; }    ///< image width in pixels
+  int height() const { return k_.height; }  ///< image height in pixels
+  /// False when all five distortion coefficients are exactly 0 (an ideal pinhole).
   bool has_distortion() const;
 
   /// Projects a point in the optical frame to distorted pixel coordinates. Empty when the

@@ -15,6 +15,7 @@ namespace conesight::core {
 
 /// The four cone classes, in the order of the project's class indices.
 enum class ConeClass { kBlue = 0, kYellow = 1, kOrange = 2, kLargeOrange = 3 };
+/// Number of ConeClass values; class indices run 0 .. kNumConeClasses - 1.
 inline constexpr int kNumConeClasses = 4;
 
 /// Project names used in datasets: blue_cone, yellow_cone, orange_cone, large_orange_cone.
@@ -25,8 +26,8 @@ std::optional<ConeClass> parse_cone_class(std::string_view name);
 
 /// A horizontal band of the cone body in another colour, heights in metres above ground.
 struct Stripe {
-  double z_lo = 0.0;
-  double z_hi = 0.0;
+  double z_lo = 0.0;  ///< bottom edge of the band, m above ground
+  double z_hi = 0.0;  ///< top edge of the band, m above ground
 };
 
 /// Geometry of one cone type. The cone frame has its origin on the ground at the centre of
@@ -59,6 +60,7 @@ inline bool is_large(ConeClass c) { return c == ConeClass::kLargeOrange; }
 
 /// The keypoints of the paper, in its order.
 enum class Keypoint { kTop = 0, kMidLTop, kMidRTop, kMidLBot, kMidRBot, kBotL, kBotR };
+/// Number of Keypoint values; keypoint indices run 0 .. kNumKeypoints - 1.
 inline constexpr int kNumKeypoints = 7;
 /// Names: top, mid_L_top, mid_R_top, mid_L_bot, mid_R_bot, bot_L, bot_R.
 std::string_view keypoint_name(int index);

@@ -7,10 +7,10 @@
 
 namespace conesight::core {
 
-using Vec2 = Eigen::Vector2d;
-using Vec3 = Eigen::Vector3d;
-using Mat2 = Eigen::Matrix2d;
-using Mat3 = Eigen::Matrix3d;
+using Vec2 = Eigen::Vector2d;  ///< e.g. a pixel (u, v) or normalised image coordinates (x/z, y/z)
+using Vec3 = Eigen::Vector3d;  ///< a point or direction; metres unless stated, frame in its name
+using Mat2 = Eigen::Matrix2d;  ///< e.g. the (pitch, roll) covariance of a ground fit, rad^2
+using Mat3 = Eigen::Matrix3d;  ///< a rotation `R_a_b` or a 3x3 covariance
 /// A rigid transform (rotation + translation, metres).
 using Transform = Eigen::Isometry3d;
 

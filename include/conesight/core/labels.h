@@ -14,9 +14,11 @@ namespace conesight::core {
 
 /// An axis-aligned box in pixels: [x_min, x_max) x [y_min, y_max).
 struct Box {
+  /// Pixel edges, not centres: a box over columns 10..19 has x_min 9.5, x_max 19.5.
   double x_min = 0, y_min = 0, x_max = 0, y_max = 0;
-  double width() const { return x_max - x_min; }
-  double height() const { return y_max - y_min; }
+  double width() const { return x_max - x_min; }   ///< pixels; <= 0 for an empty box
+  double height() const { return y_max - y_min; }  ///< pixels; <= 0 for an empty box
+  /// Pixels squared; 0 (never negative) for an empty or inverted box.
   double area() const { return width() > 0 && height() > 0 ? width() * height() : 0.0; }
 };
 
@@ -38,6 +40,7 @@ struct KeypointLabel {
 /// One cone as seen by one camera.
 struct ConeLabel {
   int cone_id = -1;  ///< id, unique within the recording
+  /// True class; kBlue is only the default.
   ConeClass cone_class = ConeClass::kBlue;
   Vec3 p_cone_in_vehicle{0, 0, 0};  ///< base centre, vehicle frame, m
   Vec3 p_cone_in_camera{0, 0, 0};   ///< base centre, optical frame, m
@@ -48,11 +51,13 @@ struct ConeLabel {
   double occlusion = 0;             ///< fraction of the in-image cone hidden by others, 0..1
   double truncation = 0;            ///< fraction of the full cone outside the image, 0..1
   bool upright = true;              ///< false when knocked over
+  /// Indexed by Keypoint, in the paper's order.
   std::array<KeypointLabel, kNumKeypoints> keypoints{};
 };
 
 /// All labels of one camera image.
 struct ImageLabels {
+  /// The labelled cones; the simulator leaves out far or barely visible ones, sorts by cone_id.
   std::vector<ConeLabel> cones;
 };
 

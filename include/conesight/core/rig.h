@@ -12,16 +12,17 @@
 namespace conesight::core {
 
 /// A window of the sensor read-out in full-resolution pixels (ROS camera_info `roi`).
-/// width/height 0 means the full image.
+/// width/height 0 means the rest of the sensor from the offset (docs/rig-format.md).
 struct Roi {
-  int x_offset = 0;
-  int y_offset = 0;
-  int width = 0;
-  int height = 0;
+  int x_offset = 0;  ///< first sensor column read out, full-res pixels (>= 0)
+  int y_offset = 0;  ///< first sensor row read out, full-res pixels (>= 0)
+  int width = 0;     ///< columns read out; 0: the rest of the sensor from x_offset
+  int height = 0;    ///< rows read out; 0: the rest of the sensor from y_offset
 };
 
 /// One camera of the rig.
 struct CameraConfig {
+  /// Its key in Rig::cameras (the YAML `cameras:` map), as the stereo and mono roles name it.
   std::string name;
   /// Intrinsics at full sensor resolution, before crop and binning (as in ROS camera_info).
   CameraIntrinsics sensor;
@@ -37,13 +38,14 @@ struct CameraConfig {
 
 /// A stereo pair; `left` is the reference camera of disparity.
 struct StereoPair {
-  std::string left;
-  std::string right;
+  std::string left;   ///< key in Rig::cameras; empty: the rig has no stereo pair
+  std::string right;  ///< key in Rig::cameras; empty exactly when `left` is
 };
 
 /// All cameras of a car and which one plays which role.
 struct Rig {
-  std::string name;
+  std::string name;  ///< YAML `name`; only labels the rig in messages (may be empty)
+  /// Keyed by camera name (CameraConfig::name); a loaded rig has at least one.
   std::map<std::string, CameraConfig> cameras;
   StereoPair stereo;              ///< names of the stereo cameras (empty if none)
   std::string mono;               ///< name of the mono camera (empty if none)

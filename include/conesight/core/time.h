@@ -10,6 +10,8 @@ namespace conesight::core {
 /// epoch of the recording (the simulator starts at 0); camera clocks have their own epoch.
 using TimeNs = std::int64_t;
 
+/// Nanoseconds per second, millisecond and microsecond: convert with these integers rather than
+/// with floating-point factors, so that stamps stay exact.
 inline constexpr TimeNs kNsPerSecond = 1'000'000'000;
 inline constexpr TimeNs kNsPerMillisecond = 1'000'000;
 inline constexpr TimeNs kNsPerMicrosecond = 1'000;

@@ -10,16 +10,17 @@ namespace conesight::detect {
 
 /// A box size in pixels.
 struct BoxSize {
-  double width = 0, height = 0;
+  double width = 0, height = 0;  ///< px; anchors are at the network input's scale
 };
 
 /// IoU of two boxes of these sizes sharing a corner.
 double size_iou(const BoxSize& a, const BoxSize& b);
 
+/// What kmeans_anchors found: the anchors of its best restart and how well they fit.
 struct AnchorResult {
   std::vector<BoxSize> anchors;  ///< sorted by area, smallest first
   double mean_best_iou = 0;      ///< mean over the boxes of the IoU with their best anchor
-  int iterations = 0;
+  int iterations = 0;            ///< of the best restart; max_iterations: stopped unconverged
 };
 
 /// k-means with 1 - IoU distance, k-means++ initialisation from the seed, and the best of

@@ -13,17 +13,17 @@ namespace conesight::detect {
 
 /// One detected cone, in pixels of the detector's input image (box edges).
 struct Detection {
-  core::ConeClass cone_class = core::ConeClass::kBlue;
-  core::Box box;
-  double score = 0;  ///< objectness x class probability, 0..1
+  core::ConeClass cone_class = core::ConeClass::kBlue;  ///< the most probable class
+  core::Box box;                                        ///< pixel edges, clipped to the image
+  double score = 0;                                     ///< objectness x class probability, 0..1
 };
 
 /// YOLOv3 regression targets of one box for one anchor at one grid cell:
 /// centre = (s * sigmoid(tx) - (s - 1) / 2 + cell) * stride, size = anchor * exp(tw), with s
 /// the network's `xy_scale` (1 = YOLOv3).
 struct BoxEncoding {
-  double tx = 0, ty = 0, tw = 0, th = 0;
-  int cell_x = 0, cell_y = 0;
+  double tx = 0, ty = 0, tw = 0, th = 0;  ///< tx, ty before the sigmoid; tw, th log size ratios
+  int cell_x = 0, cell_y = 0;  ///< grid column and row, not checked against the grid's size
 };
 
 /// Encodes a box (pixel edges) for an anchor on a grid of `stride` px. The cell is the one that

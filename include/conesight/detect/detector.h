@@ -70,8 +70,12 @@ class Detector {
   /// shapes, unknown class names) and std::invalid_argument for invalid options.
   static Detector load(const std::filesystem::path& model, const DetectorOptions& options = {});
 
+  /// Move-only, as it owns the loaded network. A moved-from detector may only be destroyed or
+  /// assigned to.
   Detector(Detector&&) noexcept;
+  /// Releases this detector's network and takes the other's.
   Detector& operator=(Detector&&) noexcept;
+  /// Defined in the .cpp, where Backend is complete; releases the network.
   ~Detector();
 
   /// Detects cones in each image (BGR or grey, 8-bit). Images of one size run as one batch.
@@ -84,6 +88,7 @@ class Detector {
   const NetworkConfig& network() const;
   /// "libtorch" or "opencv-dnn".
   std::string backend() const;
+  /// The options in force: those given to load(), or the last set_options().
   const DetectorOptions& options() const;
   /// Changes the operating point etc. Throws std::invalid_argument when invalid.
   void set_options(const DetectorOptions& options);
@@ -101,8 +106,8 @@ class Detector {
 
 /// One head's raw output for one image: `channels` planes of rows x cols floats (CHW).
 struct HeadView {
-  const float* data = nullptr;
-  int channels = 0, rows = 0, cols = 0;
+  const float* data = nullptr;           ///< not owned; must stay valid during decode_heads
+  int channels = 0, rows = 0, cols = 0;  ///< channels == head_channels(), else decode_heads throws
 };
 
 /// Decodes raw YOLO heads (finest first, as NetworkConfig describes) into detections with

@@ -21,8 +21,8 @@ namespace conesight::detect {
 /// One backbone stage: a stride-2 3x3 convolution to `channels`, then `blocks` Darknet
 /// residual blocks (1x1 to channels/2, 3x3 back to channels, plus the input).
 struct StageConfig {
-  int channels = 0;
-  int blocks = 0;
+  int channels = 0;  ///< output channels of the stage; a multiple of 4 (validate())
+  int blocks = 0;    ///< residual blocks after the stride-2 convolution, >= 0
 };
 
 /// The whole network. Every convolution but the heads' last is conv + batch norm + leaky ReLU.
@@ -31,6 +31,7 @@ struct NetworkConfig {
   int num_classes = 4;           ///< conesight's classes: blue, yellow, orange, large orange
   int stem_channels = 16;        ///< first 3x3 convolution
   int stem_stride = 2;           ///< 1 (Darknet-53) or 2 (cheaper at 800x320)
+  /// Backbone stages, input to output, each halving the resolution; at least num_heads.
   std::vector<StageConfig> stages;
   /// Convolutions of each pyramid level before its head, alternating 1x1 (c/2) and 3x3 (c):
   /// 1, 3 or 5 (YOLOv3 uses 5).
@@ -41,6 +42,7 @@ struct NetworkConfig {
   std::vector<BoxSize> anchors;
   int input_width = 800;   ///< training and benchmark input, px (any multiple of max_stride()
   int input_height = 320;  ///< works at inference: the network is fully convolutional)
+  /// Negative slope of the leaky ReLUs, in [0, 1).
   double leaky_slope = 0.1;
   /// Range of a cell's centre offset: xy_scale * sigmoid(t) - (xy_scale - 1) / 2, so 1 gives
   /// YOLOv3's (0, 1) and 2 gives (-0.5, 1.5) (Darknet's `scale_x_y`; YOLOv5's decoding), which
@@ -78,6 +80,7 @@ std::vector<BoxSize> default_anchors();
 /// std::invalid_argument naming the key for a missing or wrong field and the reason for an
 /// invalid configuration.
 nlohmann::json to_json(const NetworkConfig& config);
+/// Reads what to_json wrote; a missing `xy_scale` (older model files) reads as 1.
 NetworkConfig network_config_from_json(const nlohmann::json& j);
 
 }  // namespace conesight::detect

@@ -23,10 +23,11 @@ namespace conesight::eval {
 
 /// A ground-truth box of one image.
 struct TruthBox {
-  core::ConeClass cone_class = core::ConeClass::kBlue;
-  core::Box box;
+  core::ConeClass cone_class = core::ConeClass::kBlue;  ///< the labelled class
+  core::Box box;  ///< pixel edges, in the same image pixels as the detections
 };
 
+/// How detections are matched to truth, and the operating point the counts are taken at.
 struct DetectionMetricsOptions {
   double iou_threshold = 0.5;    ///< a detection matches a truth box of its class at this IoU
   double score_threshold = 0.5;  ///< operating point for precision and recall
@@ -43,15 +44,16 @@ struct DetectionMetricsOptions {
   std::vector<double> height_bin_edges{0, 10, 20, 30, 50, 80, 120, 1e9};  ///< px
 };
 
+/// One range [lo_px, hi_px) of truth-box heights (of detection heights for false positives).
 struct HeightBin {
-  double lo_px = 0, hi_px = 0;
-  int n = 0;  ///< truth boxes of the bin matched at the operating score
-  double median_iou = 0;
+  double lo_px = 0, hi_px = 0;  ///< from height_bin_edges, px of the image as stored
+  int n = 0;                    ///< truth boxes of the bin matched at the operating score
+  double median_iou = 0;        ///< of those matches; 0 when n is 0
   /// Truth boxes of the bin (at least min_height_px, not ignored as overlapped), and the share
   /// of them matched at the operating score (n / truth; 0 for an empty bin): which sizes a
   /// detector misses, e.g. near cones larger than any in its training.
   int truth = 0;
-  double recall = 0;
+  double recall = 0;  ///< n / truth
   /// Signed medians of detection minus truth over the bin's matched boxes, px of the image as
   /// stored: the centre's x and y (y down) and the width and height. A systematic offset here
   /// (a label style the detector was not trained on, a half-pixel slip in a resize) costs IoU
@@ -64,9 +66,11 @@ struct HeightBin {
   int false_positives = 0, false_positives_background = 0;
 };
 
+/// The scores over every image given to a DetectionEvaluator; per-class arrays by core::ConeClass.
 struct DetectionMetrics {
   double map50 = 0;                                ///< mean AP over classes with truth
-  std::array<double, core::kNumConeClasses> ap{};  ///< per class
+  std::array<double, core::kNumConeClasses> ap{};  ///< per class; 0 for a class without truth
+  /// Truth boxes counted per class (at least min_height_px, not ignored as overlapped).
   std::array<int, core::kNumConeClasses> truth_count{};
   int ignored_overlapped = 0;                   ///< truth boxes left out by ignore_overlapped_iou
   double precision = 0, recall = 0;             ///< at score_threshold
@@ -76,12 +80,13 @@ struct DetectionMetrics {
   /// confused[t][d] counts those that a detection of class d != t covers at the matching IoU
   /// (found, but given the wrong colour), missed[t] the rest (not found, or not tightly).
   std::array<std::array<int, core::kNumConeClasses>, core::kNumConeClasses> confused{};
-  std::array<int, core::kNumConeClasses> missed{};
+  std::array<int, core::kNumConeClasses> missed{};  ///< by truth class
   /// The false positives at score_threshold, by what they lie on: a second box on a cone
   /// already matched (duplicate), a cone of another class (wrong_class), a cone of their own
   /// class but below the matching IoU and at least 0.1 (poorly_placed: box size or label
   /// style), nothing labelled (background: a hallucination, or a cone nobody labelled).
   struct FalsePositives {
+    /// Each false positive is counted in exactly one of these.
     int duplicate = 0, wrong_class = 0, poorly_placed = 0, background = 0;
   } false_positives;
 };
@@ -90,11 +95,15 @@ struct DetectionMetrics {
 /// descending score, each truth box matched at most once (the usual VOC/COCO rule).
 class DetectionEvaluator {
  public:
+  /// The options hold for every image added; they are not validated.
   explicit DetectionEvaluator(DetectionMetricsOptions options = {});
 
+  /// One image's detections at every score (order free) and its truth, both in the image's
+  /// own pixels.
   void add_image(const std::vector<detect::Detection>& detections,
                  const std::vector<TruthBox>& truth);
 
+  /// The metrics over the images added so far (all zero for none); more may be added after.
   DetectionMetrics compute() const;
 
  private:
@@ -150,19 +159,19 @@ struct DetectorInputOptions {
   /// burnt-in overlay, where a camera's frames hold no cone to find (detect::ImageMask). The
   /// mask is in the pixels of the images as stored, any resolution of their aspect ratio.
   std::optional<detect::ImageMask> ignore_mask;
-  detect::ImageMaskOptions ignore_mask_options;
+  detect::ImageMaskOptions ignore_mask_options;  ///< how much of a box the mask must cover
   /// Empty when valid, else what is wrong (factors must lie in (0, 8]; the mask's options).
   std::string validate() const;
 };
 
 /// What evaluate_detector() ran over.
 struct DetectorEvalReport {
-  DetectionMetrics metrics;
+  DetectionMetrics metrics;   ///< over the images scored, masked boxes left out
   int images = 0;             ///< images scored
   int skipped = 0;            ///< images that could not be read or run (named through `log`)
   int masked_truth = 0;       ///< truth boxes left out under DetectorInputOptions::ignore_mask
   int masked_detections = 0;  ///< detections left out so, at any score
-  double seconds = 0;
+  double seconds = 0;         ///< wall time of the whole run (reading, detecting, drawing), s
 };
 
 /// Runs `detector` over every image of the datasets and scores it. The detector's own score

@@ -20,15 +20,17 @@
 
 namespace conesight::eval {
 
+/// One cone's 7 points in the keypoint order (docs/conventions.md): crop pixels, or crop
+/// fractions for a baseline layout.
 using KeypointArray = std::array<core::Vec2, core::kNumKeypoints>;
 
 /// The scores of a set of crops.
 struct KeypointMetrics {
-  int n_crops = 0;
+  int n_crops = 0;  ///< crops scored; means, medians and PCK are 0 without any
   double mean_error_px = 0, median_error_px = 0;      ///< original crop pixels
   double mean_error_norm = 0, median_error_norm = 0;  ///< / crop height
   double pck05 = 0;                                   ///< fraction within 0.05 crop heights
-  std::array<double, core::kNumKeypoints> per_keypoint_mean_error_norm{};
+  std::array<double, core::kNumKeypoints> per_keypoint_mean_error_norm{};  ///< / crop height
   /// The constant baseline on the same crops; -1 when no layout was given.
   double baseline_mean_error_norm = -1, baseline_pck05 = -1;
 };
@@ -41,6 +43,7 @@ class KeypointEvaluator {
   /// One crop of `width` x `height` pixels with predicted and true points (crop pixels).
   /// Precondition: width, height > 0.
   void add(const KeypointArray& predicted, const KeypointArray& truth, int width, int height);
+  /// The scores over the crops added so far; more may be added after.
   KeypointMetrics compute() const;
 
  private:
@@ -57,12 +60,12 @@ nlohmann::json to_json(const KeypointMetrics& m);
 
 /// What evaluate_keypoints() ran over.
 struct KeypointEvalReport {
-  KeypointMetrics metrics;
+  KeypointMetrics metrics;  ///< over every crop read
   /// The same over the crops whose labels were ordered by height alone: knocked-over cones
   /// (Label Studio crops wider than tall, io::KeypointEntry::axis_ordered) left out.
   KeypointMetrics upright;
-  int skipped = 0;  ///< crops that could not be read (named through `log`)
-  double seconds = 0;
+  int skipped = 0;     ///< crops that could not be read (named through `log`)
+  double seconds = 0;  ///< wall time of the whole run (reading, the network, drawing), s
 };
 
 /// Runs `detector` over every crop of the datasets (each whole crop resized to the input, as

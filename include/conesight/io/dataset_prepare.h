@@ -12,11 +12,15 @@
 
 namespace conesight::io {
 
+/// What `conesight dataset prepare` does (its flags --tile, --scale, --target-height, ...).
 struct PrepareOptions {
   int tile_width = 800;  ///< detector input, px (the binned mono image)
+  /// Detector input height, px; tiles are at least 16 x 16.
   int tile_height = 320;
   /// Scale: explicit (> 0), or from the target's median box height (> 0), else 1.
   double scale = 0;
+  /// Median box height (px) the dataset should have after scaling (--target-height, or the
+  /// median of --reference); used only when `scale` is 0.
   double target_median_height_px = 0;
   /// A further horizontal factor on top of the scale, for a set whose export stretched its
   /// frames (e.g. 16:9 frames squeezed to 640x640: 1.78), so that cones get their true
@@ -35,15 +39,19 @@ struct PrepareOptions {
   bool force = false;            ///< replace an earlier prepared dataset in the output
   std::string prefix;            ///< prefix of the written file names
 
+  /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
 
+/// What prepare_yolo_dataset did, for its report line.
 struct PrepareSummary {
-  int images = 0, tiles = 0;
+  int images = 0, tiles = 0;        ///< images read, tiles written
   int boxes_in = 0, boxes_out = 0;  ///< boxes_out counts boxes over all tiles
+  /// The scale applied (from the options' rule; 1 = none).
   double scale = 1;
+  /// Median box height before and after, px; out is over the kept boxes, 0 when none is kept.
   double median_height_in_px = 0, median_height_out_px = 0;
-  int skipped_images = 0;
+  int skipped_images = 0;  ///< samples that failed to load (unreadable image or labels)
 };
 
 /// Median box height (px) of a dataset. Throws std::runtime_error when it has no boxes.

@@ -27,6 +27,7 @@ namespace conesight::io {
 /// One crop's labels.
 struct KeypointEntry {
   std::string image;  ///< relative to the dataset's image folder
+  /// Crop pixels in Keypoint order: CSV rows as written, Label Studio clicks reordered.
   std::array<core::Vec2, core::kNumKeypoints> points;
   /// Label Studio only: the click-order points could not be ordered by height (a cone lying
   /// on its side, crop wider than tall); they were ordered along the cone's axis instead.
@@ -35,9 +36,10 @@ struct KeypointEntry {
 
 /// An opened dataset: where its images are and its label rows.
 struct KeypointDataset {
+  /// `images/` beside the label file when it exists, else the label file's own folder.
   std::filesystem::path image_dir;
-  std::string format;  ///< "rektnet-csv" or "label-studio"
-  std::vector<KeypointEntry> entries;
+  std::string format;                  ///< "rektnet-csv" or "label-studio"
+  std::vector<KeypointEntry> entries;  ///< in the label file's order
 };
 
 /// Opens `path`: a directory holding keypoints.csv (+ images/) or ann.json (+ images/), or
@@ -48,8 +50,8 @@ KeypointDataset open_keypoint_dataset(const std::filesystem::path& path);
 
 /// One crop with its labels.
 struct KeypointSample {
-  cv::Mat image;  ///< CV_8UC3 BGR
-  KeypointEntry entry;
+  cv::Mat image;        ///< CV_8UC3 BGR
+  KeypointEntry entry;  ///< a copy of the dataset's entry
 };
 
 /// Reads crop `index` (precondition: < entries.size()). Fails naming the file for a missing,
@@ -60,9 +62,10 @@ core::Result<KeypointSample> load_keypoint_sample(const KeypointDataset& dataset
 /// Canonical (ReKTNet) order of 7 unordered points, the rule of the AUEB set's README: the
 /// point with the smallest y is the apex; the other six sorted by y form three pairs (upper,
 /// middle, base), each split by x into left and right. When the crop is wider than tall
-/// (`width > height`: a knocked-over cone) that rule fails; then the apex is the point
-/// farthest from the centroid of the others' two most distant... (see the implementation)
-/// and the pairs follow the axis from the apex; `axis_ordered` says which rule was used.
+/// (`width > height`: a knocked-over cone) that rule fails; then the points are sorted along
+/// their principal axis, the apex is the end point with the wider gap to its neighbour (the
+/// base's two points lie side by side), and the pairs follow the axis from the apex, left and
+/// right as seen with the cone stood up; `axis_ordered` says which rule was used.
 std::array<core::Vec2, core::kNumKeypoints> canonical_keypoint_order(
     const std::array<core::Vec2, core::kNumKeypoints>& points, double width, double height,
     bool* axis_ordered = nullptr);

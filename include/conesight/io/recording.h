@@ -22,9 +22,9 @@
 #include "conesight/io/files.h"
 
 namespace conesight::sim {
-struct SimFrame;
-struct Track;
-struct Scene;
+struct SimFrame;  ///< conesight/sim/simulator.h; only the sim conversions below need it
+struct Track;     ///< conesight/sim/track.h
+struct Scene;     ///< conesight/sim/scene.h
 }  // namespace conesight::sim
 
 namespace conesight::io {
@@ -34,9 +34,9 @@ inline constexpr int kRecordingFormatVersion = 1;
 
 /// File names inside a recording directory.
 inline constexpr const char* kMetadataFile = "recording.json";
-inline constexpr const char* kRigFile = "rig.yaml";
-inline constexpr const char* kIndexFile = "frames.jsonl";
-inline constexpr const char* kTrackFile = "track.json";
+inline constexpr const char* kRigFile = "rig.yaml";        ///< required; docs/rig-format.md
+inline constexpr const char* kIndexFile = "frames.jsonl";  ///< required; one line per trigger
+inline constexpr const char* kTrackFile = "track.json";    ///< optional cone map (TrackMap)
 
 /// One camera's image at one trigger, with its stamps and (optionally) ground truth.
 struct CameraRecord {
@@ -107,9 +107,10 @@ struct RecordingMetadata {
 /// A cone of the track map (track.json).
 struct MapCone {
   int id = -1;  ///< cone id, as in the labels
+  /// track.json `class`, a project class name (core::parse_cone_class).
   core::ConeClass cone_class = core::ConeClass::kBlue;
   core::Vec3 position{0, 0, 0};  ///< base centre, world frame, m
-  bool knocked_over = false;
+  bool knocked_over = false;     ///< lying on its side; optional in track.json (false)
 };
 
 /// The cone map of a recording's track (track.json).
@@ -117,6 +118,7 @@ struct TrackMap {
   std::string name;    ///< e.g. "autocross"
   bool closed = true;  ///< the centreline is a loop
   double width = 0;    ///< nominal track width, m (0 = unknown)
+  /// In track.json's order; `cones` is a required key there, but may be an empty list.
   std::vector<MapCone> cones;
   std::vector<core::Vec2> centreline;  ///< driving line, world xy, m (may be empty)
 };
@@ -160,7 +162,9 @@ class RecordingWriter {
   /// Finishes as an interrupted recording (complete = false) when close() was not called.
   /// Never throws.
   ~RecordingWriter();
+  /// Neither copyable nor movable: it owns the open index file and the recording's state.
   RecordingWriter(const RecordingWriter&) = delete;
+  /// Not assignable either (see the copy constructor).
   RecordingWriter& operator=(const RecordingWriter&) = delete;
 
   /// Writes track.json. Throws RecordingError on failure.

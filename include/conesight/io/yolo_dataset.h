@@ -18,21 +18,21 @@ namespace conesight::io {
 
 /// One box of a sample, in pixels of its image (edges, docs/conventions.md).
 struct YoloBox {
-  core::ConeClass cone_class = core::ConeClass::kBlue;
-  core::Box box;
+  core::ConeClass cone_class = core::ConeClass::kBlue;  ///< mapped by name via class_map
+  core::Box box;  ///< from the normalised `cx cy w h`, pixel edges
 };
 
 /// One image with its boxes.
 struct YoloSample {
-  std::string image_path;  ///< relative to the dataset root
-  cv::Mat image;           ///< CV_8UC3 BGR; empty when only labels were asked for
-  int width = 0, height = 0;
-  std::vector<YoloBox> boxes;
+  std::string image_path;      ///< relative to the dataset root
+  cv::Mat image;               ///< CV_8UC3 BGR; empty when only labels were asked for
+  int width = 0, height = 0;   ///< image size, px; read even without load_image
+  std::vector<YoloBox> boxes;  ///< in the label file's order; empty for an empty label file
 };
 
 /// An opened dataset: the class mapping and the list of images (labels are read lazily).
 struct YoloDataset {
-  std::filesystem::path root;
+  std::filesystem::path root;                 ///< the directory given to open_yolo_dataset
   std::vector<std::string> class_names;       ///< as data.yaml lists them
   std::vector<core::ConeClass> class_map;     ///< dataset class index -> conesight class
   std::vector<std::filesystem::path> images;  ///< relative to root, sorted

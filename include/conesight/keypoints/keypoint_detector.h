@@ -25,6 +25,7 @@ namespace conesight::keypoints {
 
 /// Architecture of the keypoint network, stored inside every model file.
 struct KeypointNetworkConfig {
+  /// Preset it came from ("compact", "rektnet"), for people; must not be empty.
   std::string name = "compact";
   int input_width = 64;    ///< crop size fed to the network, px
   int input_height = 64;   ///< crop size fed to the network, px
@@ -32,7 +33,7 @@ struct KeypointNetworkConfig {
   /// Channels of the stages after the stem; each stage halves the resolution (3x3 stride-2
   /// conv) and adds `blocks_per_stage` residual blocks.
   std::vector<int> stage_channels = {32, 64};
-  int blocks_per_stage = 1;
+  int blocks_per_stage = 1;  ///< residual blocks after each stage's stride-2 conv, 0..8
   /// The heatmaps come out at input / heatmap_stride: the deepest stage is upsampled and
   /// added to the matching shallower feature map until this stride is reached (1, 2, 4, ...).
   int heatmap_stride = 4;
@@ -93,8 +94,12 @@ class KeypointDetector {
   /// the stored architecture.
   static KeypointDetector load(const std::filesystem::path& model, KeypointOptions options = {});
 
+  /// Move-only, as it owns the loaded network. A moved-from detector may only be destroyed
+  /// or assigned to.
   KeypointDetector(KeypointDetector&&) noexcept;
+  /// Releases this detector's network and takes the other's.
   KeypointDetector& operator=(KeypointDetector&&) noexcept;
+  /// Defined in the .cpp, where Impl (libtorch) is complete; releases the network.
   ~KeypointDetector();
 
   /// Keypoints of each box (image pixels of `image`, BGR CV_8UC3: the full-resolution mono
@@ -107,7 +112,9 @@ class KeypointDetector {
   /// pixels of each crop. Precondition: every crop non-empty CV_8UC3.
   std::vector<ConeKeypoints> detect_crops(const std::vector<cv::Mat>& crops) const;
 
+  /// The architecture stored in the model file.
   const KeypointNetworkConfig& config() const;
+  /// The options given to load(); fixed for the detector's life.
   const KeypointOptions& options() const;
   /// The mean keypoint layout of the crops the model was trained on, as fractions of the crop
   /// (edges at 0 and 1), when the model file stores it: the constant baseline of

@@ -25,6 +25,7 @@
 
 namespace conesight::mono {
 
+/// Options of GroundFitter and GroundTracker; most mirror the pipeline YAML's `mono.ground.*`.
 struct GroundFitOptions {
   /// Prior on the ground's tilt against the calibrated vehicle frame (body pitch and roll), one
   /// standard deviation, degrees. A racing car pitches and rolls by up to ~1.5 degrees.
@@ -43,6 +44,7 @@ struct GroundFitOptions {
   /// Only cones nearer than this decide the plane (the ground is flat near the car); farther
   /// cones are still placed on it, m.
   double max_fit_range_m = 25.0;
+  /// Gauss-Newton iterations of the joint solve and of placing each non-deciding cone; >= 1.
   int max_iterations = 15;
   /// A tracked prior (`GroundPrior` with a covariance) that this frame's cones contradict — the
   /// squared Mahalanobis distance between the prior and the cones' own tilt, 2 degrees of
@@ -80,7 +82,7 @@ struct GroundFit {
   /// One per input cone, in input order: on the plane where `on_ground[i]`, otherwise the
   /// input estimate unchanged (it could not be re-solved).
   std::vector<ConeEstimate> cones;
-  std::vector<bool> on_ground;
+  std::vector<bool> on_ground;  ///< per input cone: true when `cones[i]` lies on the plane
 
   /// The ground's upward unit normal in the vehicle frame.
   core::Vec3 ground_normal_in_vehicle() const;
@@ -124,6 +126,7 @@ class GroundFitter {
                               const GroundPrior& prior = {},
                               const std::vector<GroundPrior>& measured = {}) const;
 
+  /// As given to the constructor (valid).
   const GroundFitOptions& options() const { return options_; }
 
  private:
@@ -138,12 +141,15 @@ class GroundFitter {
 /// body's attitude changes slowly enough that the last frames sharpen that.
 class GroundTracker {
  public:
+  /// Starts with no fit (the static prior). Throws std::invalid_argument when
+  /// options.validate() is not empty.
   explicit GroundTracker(GroundFitOptions options = {});
 
   /// The prior for a frame at `stamp_ns` (host clock, ns).
   GroundPrior prior(core::TimeNs stamp_ns) const;
   /// Takes a frame's fit. Stamps going backwards reset the tracker first.
   void update(const GroundFit& fit, core::TimeNs stamp_ns);
+  /// Forgets the last fit: the next prior is the static one again.
   void reset() { last_.reset(); }
 
  private:

@@ -18,7 +18,10 @@ namespace conesight::mono {
 /// broke on the near-coplanar cone points at 10 m on this project's data.
 enum class PnpSolver { kIppe, kSqpnp, kIterative };
 
+/// Options of PnpLocalizer; most mirror the pipeline YAML's `mono.pnp.*`.
 struct PnpOptions {
+  /// Tried first; the others are fallbacks when it throws or finds no finite pose. YAML
+  /// `mono.pnp.solver`: ippe, sqpnp or iterative.
   PnpSolver solver = PnpSolver::kIppe;
   /// Use what is known about the world: cones stand upright on flat ground, so after the free
   /// 6-DoF PnP the position is re-estimated with the cone's axis along the vehicle's vertical
@@ -45,8 +48,10 @@ struct PnpOptions {
 
 /// Keypoints of one cone in one image.
 struct ConeObservation {
+  /// Chooses the cone model (size, stripe heights) the keypoints are fitted to.
   core::ConeClass cone_class = core::ConeClass::kBlue;
   std::array<core::Vec2, core::kNumKeypoints> keypoints{};  ///< distorted image pixels
+  /// False leaves that keypoint out of the fit; at least 4 must stay valid.
   std::array<bool, core::kNumKeypoints> valid{true, true, true, true, true, true, true};
 };
 
@@ -58,6 +63,7 @@ struct ConeEstimate {
   core::Mat3 covariance_vehicle = core::Mat3::Zero();  ///< of p_cone_in_vehicle, m^2
   double reprojection_error_px = 0;                    ///< RMS over the keypoints used
   int dropped_keypoint = -1;                           ///< index left out by the retry, -1 if none
+  /// In the final fit: the valid keypoints, less the one the retry dropped.
   int keypoints_used = 0;
   double tilt_deg = 0;         ///< free PnP's cone axis from the vehicle's vertical
   bool upright_model = false;  ///< the position comes from the upright solve
@@ -75,6 +81,7 @@ class PnpLocalizer {
   /// lie far outside the image, or when no solver finds a pose in front of the camera.
   core::Result<ConeEstimate> localize(const ConeObservation& observation) const;
 
+  /// As given to the constructor (valid).
   const PnpOptions& options() const { return options_; }
 
  private:

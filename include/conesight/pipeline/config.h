@@ -51,6 +51,7 @@ struct DetectOptions {
   /// Model file (`.pt`, Darknet `.cfg` or `.onnx`). A relative path is looked up from the
   /// working directory, then from the conesight source tree.
   std::string model = "models/detector/compact.pt";
+  /// Its YAML keys sit directly under `detect.` (`detect.score_threshold`; no `detector.` level).
   detect::DetectorOptions detector;
   /// Run the mono and stereo detector inputs as one batch (they have the same size after
   /// binning and cropping); otherwise one call each.
@@ -69,6 +70,7 @@ struct DetectOptions {
 
 /// The mono pipeline: detect on the binned image, keypoints on the full-resolution one, PnP.
 struct MonoPipelineOptions {
+  /// False: mono off. A rig without a mono camera turns it off too (Pipeline::notes()).
   bool enabled = true;
   /// Keypoint model (`.pt`). Empty: the mono pipeline is off (reported once at start).
   std::string keypoint_model = "models/keypoints/keypoints.pt";
@@ -80,7 +82,7 @@ struct MonoPipelineOptions {
     k.threads = 1;
     return k;
   }();
-  mono::PnpOptions pnp;
+  mono::PnpOptions pnp;  ///< `mono.pnp.*`; its keypoint_sigma_px also weights the ground fit
   /// Fit each frame's mono cones jointly with their ground plane and the body's pitch and roll
   /// (mono::GroundFitter, carried between frames by mono::GroundTracker): a cone's foot on
   /// the plane is far more precise than its size (docs/localization.md). With fewer than
@@ -129,6 +131,7 @@ struct MonoPipelineOptions {
 
 /// The stereo pipeline: detect on the rectified left image, SGM disparity, clustering.
 struct StereoPipelineOptions {
+  /// False: stereo off. A rig without a stereo pair turns it off too (Pipeline::notes()).
   bool enabled = true;
   /// 64 disparities, not the stereo component's 128: the pair sees depth down to f B / 64 =
   /// 2.1 m, and mono serves everything nearer than 8 m; SGM costs half (50 -> 31 ms a frame
@@ -138,6 +141,7 @@ struct StereoPipelineOptions {
     d.num_disparities = 64;
     return d;
   }();
+  /// The cone localiser (`stereo.cluster.*`): colour filter, k-means, surface-bias correction.
   stereo::ClusterOptions cluster;
   stereo::GroundPlaneOptions ground;      ///< the road's tilt, for mono.stereo_ground
   stereo::ConeGroundOptions cone_ground;  ///< the cones' feet's tilt, for mono.stereo_cone_ground
@@ -171,13 +175,13 @@ struct OutputOptions {
 
 /// Everything the pipeline is configured by.
 struct PipelineOptions {
-  TimeOptions time;
-  PreprocessOptions preprocess;
-  DetectOptions detect;
-  MonoPipelineOptions mono;
-  StereoPipelineOptions stereo;
-  MergeOptions merge;
-  OutputOptions output;
+  TimeOptions time;              ///< YAML `time.*`, the clock's keys flat in it (`time.window`)
+  PreprocessOptions preprocess;  ///< `preprocess.*`
+  DetectOptions detect;          ///< `detect.*`
+  MonoPipelineOptions mono;      ///< `mono.*`
+  StereoPipelineOptions stereo;  ///< `stereo.*`
+  MergeOptions merge;            ///< `merge.*`
+  OutputOptions output;          ///< `output.*`
   /// Worker threads: 2 runs the stereo disparity beside the detector and the mono stages
   /// (the paper's two cores); 1 runs everything in sequence.
   int threads = 2;

@@ -29,19 +29,19 @@ struct EvaluationOptions {
   /// upright, occlusion and truncation at most these, box at least `min_box_height_px` high
   /// in that camera's pixels. Other labelled cones are "don't care": a landmark on them is
   /// neither a hit nor a false positive.
-  double max_occlusion = 0.5;
-  double max_truncation = 0.3;
-  double min_box_height_px = 8.0;
+  double max_occlusion = 0.5;      ///< fraction of the in-image cone hidden, 0..1
+  double max_truncation = 0.3;     ///< fraction of the cone outside the image, 0..1
+  double min_box_height_px = 8.0;  ///< in that camera's own pixels
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
 };
 
 /// Errors of matched landmarks with the true distance in [lo, hi).
 struct ErrorBin {
-  double lo = 0, hi = 0;
-  int n = 0;
+  double lo = 0, hi = 0;        ///< true distance from the labelling camera (mono first), m
+  int n = 0;                    ///< matched landmarks in the bin (empty bins are left out)
   double mean_abs_error_m = 0;  ///< mean |p_est - p_true| (3D, base centre), m
-  double max_abs_error_m = 0;
+  double max_abs_error_m = 0;   ///< largest |p_est - p_true|, m
 };
 
 /// Summary of a run against ground truth.
@@ -50,9 +50,9 @@ struct EvaluationSummary {
   int cones_to_find = 0;    ///< labelled, well-visible cones within max_distance_m, summed
   int cones_found = 0;      ///< of those, matched by a landmark
   int false_positives = 0;  ///< landmarks matched to no labelled cone
-  int landmarks = 0;
-  double recall = 0;  ///< cones_found / cones_to_find
-  double false_positives_per_frame = 0;
+  int landmarks = 0;        ///< landmarks of the scored frames, matched or not
+  double recall = 0;        ///< cones_found / cones_to_find
+  double false_positives_per_frame = 0;  ///< false_positives / frames
   /// Error bins per source: "all", "mono" (mono only), "stereo" (stereo only), "fused" (both).
   std::map<std::string, std::vector<ErrorBin>> bins;
   /// Mean absolute error of all matched landmarks within these ranges, m (key "10", "20").
@@ -72,6 +72,7 @@ class LandmarkEvaluator {
   /// labels, matched by cone id). Frames without labels are skipped. Also keeps the landmarks
   /// and the cones in the world frame for the map plot when the frame has a vehicle pose.
   void add(const FrameResult& result, const io::FrameRecord& frame);
+  /// The scores over the frames added so far (zeros before any); more may be added after.
   EvaluationSummary summary() const;
   /// The paper's "error vs distance" figure for each pipeline, with the 0.5 m requirement.
   eval::Plot error_plot() const;
@@ -100,8 +101,8 @@ class LandmarkEvaluator {
 
 /// Distribution of per-frame latencies.
 struct LatencyStats {
-  double p50 = 0, p90 = 0, p99 = 0, max = 0, mean = 0;
-  int n = 0;
+  double p50 = 0, p90 = 0, p99 = 0, max = 0, mean = 0;  ///< ms; all 0 when n is 0
+  int n = 0;                                            ///< values (frames) summarised
 };
 /// Percentiles (nearest rank) of `values_ms`.
 LatencyStats latency_stats(std::vector<double> values_ms);

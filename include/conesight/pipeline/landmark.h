@@ -23,9 +23,9 @@ enum SourceFlags : unsigned { kFromMono = 1u, kFromStereo = 2u };
 
 /// One cone estimate of one pipeline, before merging.
 struct ConeMeasurement {
-  core::ConeClass cone_class = core::ConeClass::kBlue;
-  core::Vec3 p_cone_in_vehicle{0, 0, 0};               ///< base centre, vehicle frame, m
-  core::Mat3 covariance_vehicle = core::Mat3::Zero();  ///< of p_cone_in_vehicle, m^2
+  core::ConeClass cone_class = core::ConeClass::kBlue;  ///< the detector's class for the box
+  core::Vec3 p_cone_in_vehicle{0, 0, 0};                ///< base centre, vehicle frame, m
+  core::Mat3 covariance_vehicle = core::Mat3::Zero();   ///< of p_cone_in_vehicle, m^2
   double confidence = 0;  ///< detector score (objectness x class probability), 0..1
   double range_m = 0;     ///< distance from the measuring camera, m
   core::Box box;          ///< the detector box in the measuring camera's source image, px
@@ -35,9 +35,9 @@ struct ConeMeasurement {
 
 /// A landmark of one frame: one cone, from one pipeline or merged from both.
 struct Landmark {
-  core::ConeClass cone_class = core::ConeClass::kBlue;
-  core::Vec3 p_cone_in_vehicle{0, 0, 0};               ///< base centre, vehicle frame, m
-  core::Mat3 covariance_vehicle = core::Mat3::Zero();  ///< of p_cone_in_vehicle, m^2
+  core::ConeClass cone_class = core::ConeClass::kBlue;  ///< merged: the more confident one's class
+  core::Vec3 p_cone_in_vehicle{0, 0, 0};                ///< base centre, vehicle frame, m
+  core::Mat3 covariance_vehicle = core::Mat3::Zero();   ///< of p_cone_in_vehicle, m^2
   double confidence = 0;            ///< 0..1; merged: 1 - (1 - c_mono)(1 - c_stereo)
   unsigned sources = 0;             ///< SourceFlags
   std::optional<int> mono_index;    ///< index into FrameResult::mono, when mono saw it
@@ -81,6 +81,7 @@ struct StageTiming {
 struct FrameResult {
   int index = 0;              ///< trigger index of the source
   core::TimeNs stamp_ns = 0;  ///< host time of the landmarks: the stereo trigger stamp, ns
+  /// How the mono image was timed; only a kKept or kHostStamped image is processed.
   MonoTimeStatus mono_time = MonoTimeStatus::kAbsent;
   core::TimeNs mono_shift_ns = 0;       ///< re-stamped minus translated mono stamp, ns
   std::vector<ConeMeasurement> mono;    ///< mono cones (after range and plausibility gates)
@@ -91,7 +92,7 @@ struct FrameResult {
   /// The mono ground fit of this frame (mono.ground_fit): cones that decided the plane, 0 when
   /// there was no fit; the body's pitch and roll it found (rad, pitch > 0 nose down).
   int ground_cones = 0;
-  double ground_pitch_rad = 0, ground_roll_rad = 0;
+  double ground_pitch_rad = 0, ground_roll_rad = 0;  ///< 0 without a fit
   /// The stereo pair's road tilt went into that fit (mono.stereo_ground, a textured road).
   bool ground_from_stereo = false;
   /// The stereo cones' tilt went into it (mono.stereo_cone_ground, enough stereo cones).
@@ -106,7 +107,7 @@ struct FrameResult {
   /// (on detect.stereo_ignore_mask).
   std::map<std::string, int> stereo_rejected;
   std::vector<std::string> warnings;  ///< per-frame problems (a stage that failed)
-  StageTiming timing;
+  StageTiming timing;                 ///< `timing_ms` in landmarks.jsonl
 };
 
 /// Merges the two pipelines' cones into landmarks. Pairs closer than `gate_m` on the ground

@@ -24,9 +24,11 @@ class LandmarkWriter {
   /// Creates (truncates) the files in `dir`, which must exist. Throws std::runtime_error naming
   /// the file when it cannot be created.
   LandmarkWriter(const std::filesystem::path& dir, bool csv, bool fsync);
+  /// Closes the files; every frame written is already with the kernel (no user-space buffer).
   ~LandmarkWriter();
+  /// Not copyable: the writer owns its file descriptors.
   LandmarkWriter(const LandmarkWriter&) = delete;
-  LandmarkWriter& operator=(const LandmarkWriter&) = delete;
+  LandmarkWriter& operator=(const LandmarkWriter&) = delete;  ///< not copyable either
 
   /// Writes one frame: one line of JSON (and its CSV rows), each in a single write() call.
   /// Throws std::runtime_error naming the file when the write fails (disk full).

@@ -36,8 +36,8 @@ using KeypointFunction = std::function<std::vector<core::Result<keypoints::ConeK
 /// Stages to use instead of the models named in the options (tests, oracles, other
 /// backends). An empty function means: load the model from the options.
 struct PipelineStages {
-  DetectFunction detect;
-  KeypointFunction keypoints;
+  DetectFunction detect;       ///< replaces the detector of `detect.model`
+  KeypointFunction keypoints;  ///< replaces the network of `mono.keypoint_model`
 };
 
 /// One pipeline for one rig. Not thread-safe: frames go in one at a time, in arrival order
@@ -51,9 +51,11 @@ class Pipeline {
   /// that cannot be loaded (also a keypoint model named explicitly that is missing) and
   /// core::ConfigError when neither pipeline can run.
   Pipeline(const core::Rig& rig, const PipelineOptions& options, PipelineStages stages = {});
+  /// No worker thread outlives a process() call: there is nothing to wait for here.
   ~Pipeline();
+  /// Not copyable: it owns the models and the time treatment's state.
   Pipeline(const Pipeline&) = delete;
-  Pipeline& operator=(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;  ///< not copyable either
 
   /// Processes one frame. A stage that fails for this frame (an image of the wrong size, a
   /// detector error) leaves a warning in the result and the other pipeline's landmarks; a
@@ -65,12 +67,15 @@ class Pipeline {
   /// What was decided at construction, for a person to read (a pipeline off and why, the
   /// crop rows, the models).
   const std::vector<std::string>& notes() const;
+  /// Whether the mono pipeline runs: mono.enabled, a mono camera, a keypoint model or stage.
   bool mono_enabled() const;
+  /// Whether the stereo pipeline runs: stereo.enabled and a stereo pair in the rig.
   bool stereo_enabled() const;
   /// The mono detector input's view of the full-resolution mono image (binning, crop).
   const DetectorView& mono_view() const;
   /// The stereo detector input's view of the rectified left image (crop).
   const DetectorView& stereo_view() const;
+  /// The options as given to the constructor.
   const PipelineOptions& options() const;
 
  private:

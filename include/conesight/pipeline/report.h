@@ -24,6 +24,7 @@ class RunReporter {
   RunReporter(const std::filesystem::path& out_dir, const core::Rig& rig,
               const PipelineOptions& options, std::ostream* log, std::string tag,
               const EvaluationOptions& evaluation = {});
+  /// Writes nothing: a run that never reaches finish() leaves no summary.json.
   ~RunReporter();
 
   /// The per-frame callback for run_source (evaluation, annotated images, progress).

@@ -28,6 +28,7 @@ std::string source_status_name(SourceStatus s);
 
 /// One event of a source.
 struct SourceEvent {
+  /// Which of the fields below are filled.
   SourceStatus status = SourceStatus::kEnd;
   io::FrameRecord frame;  ///< the frame (kFrame only)
   std::string message;    ///< what happened (kCorrupt, kStall, kEnd), naming the file
@@ -37,6 +38,7 @@ struct SourceEvent {
 /// A stream of frames. Not thread-safe.
 class FrameSource {
  public:
+  /// Sources are owned through std::unique_ptr<FrameSource> (the open_* functions).
   virtual ~FrameSource() = default;
   /// The next event. After kEnd every call returns kEnd again.
   virtual SourceEvent next() = 0;
@@ -52,12 +54,12 @@ class FrameSource {
 struct RecordingSourceOptions {
   /// Keep reading while the recording is incomplete (a simulation or logger still writing):
   /// at the end of the index it re-reads the index every `poll_ms` and reports a kStall each
-  /// `stall_timeout_ms` without a new frame, and ends after `max_stalls` of them. When false,
-  /// the end of the index is the end.
+  /// `stall_timeout_ms` without a new frame; the `max_stalls`-th in a row ends it (as kEnd). When
+  /// false, the end of the index is the end.
   bool follow = false;
-  int poll_ms = 50;
-  int stall_timeout_ms = 1000;
-  int max_stalls = 5;
+  int poll_ms = 50;             ///< between re-reads of the index, ms
+  int stall_timeout_ms = 1000;  ///< without a new frame before a kStall, ms
+  int max_stalls = 5;           ///< stalls in a row that end the source (the last one as kEnd)
   io::LoadOptions load{true, true, false};  ///< labels are kept for evaluation; depth is not
 };
 

@@ -20,24 +20,24 @@ namespace conesight::pipeline {
 
 /// The time decision for one frame's mono image.
 struct MonoTime {
-  MonoTimeStatus status = MonoTimeStatus::kAbsent;
-  core::TimeNs stamp_ns = 0;  ///< host stamp the mono image is used with (kept/host)
+  MonoTimeStatus status = MonoTimeStatus::kAbsent;  ///< only kKept and kHostStamped are used
+  core::TimeNs stamp_ns = 0;  ///< host stamp: kept, host-stamped, or the other trigger's
   std::optional<core::TimeNs> translated_ns;  ///< translated camera stamp, when available
   core::TimeNs shift_ns = 0;  ///< stamp - translated (kKept / kDropped / kOtherTrigger)
 };
 
 /// Counters and residuals of the time treatment so far.
 struct TimeStatistics {
-  int frames = 0;     ///< frames seen
-  int mono_kept = 0;  ///< translated and re-stamped onto their frame
-  int mono_host_stamped = 0;
-  int mono_warm_up = 0;
-  int mono_dropped = 0;  ///< the 15 ms rule
-  int mono_other_trigger = 0;
-  int mono_lost = 0;
-  int mono_absent = 0;
-  int clock_steps = 0;   ///< camera clock steps detected by the translator
-  double drift_ppm = 0;  ///< fitted camera clock rate error, ppm
+  int frames = 0;              ///< frames seen
+  int mono_kept = 0;           ///< translated and re-stamped onto their frame
+  int mono_host_stamped = 0;   ///< already in host time (no camera stamp or receive time)
+  int mono_warm_up = 0;        ///< not used: the clock fit had too few pairs yet
+  int mono_dropped = 0;        ///< the 15 ms rule
+  int mono_other_trigger = 0;  ///< re-stamped onto another trigger than their frame's
+  int mono_lost = 0;           ///< not delivered
+  int mono_absent = 0;         ///< no mono record in the frame, or no mono camera (pipeline off)
+  int clock_steps = 0;         ///< camera clock steps detected by the translator
+  double drift_ppm = 0;        ///< fitted camera clock rate error, ppm
   /// translated - true exposure, ns, over kept frames whose recording knows the truth. The
   /// constant part is the camera's minimum transfer delay, which receive times cannot show.
   std::vector<core::TimeNs> translated_minus_true_ns;
@@ -61,6 +61,7 @@ class TimeTreatment {
   /// mono (camera stamp, receive time) pair to the clock fit before translating.
   MonoTime process(const io::FrameRecord& frame, const std::string& mono_camera);
 
+  /// Counts over every process() call so far; residuals only where exposures are known.
   const TimeStatistics& statistics() const { return stats_; }
 
  private:

@@ -13,7 +13,9 @@
 
 namespace conesight::sim {
 
+/// The trigger and clock model of one recording (docs/sim-world.md, "Timing").
 struct ClockOptions {
+  /// Hardware trigger rate, Hz. sim::Simulator replaces it with the rig's trigger_rate_hz.
   double trigger_rate_hz = 20.0;
   double ptp_jitter_ns = 200.0;         ///< stereo stamp error, rms
   double mono_offset_s = 1234.567;      ///< camera clock minus host clock at t = 0
@@ -26,15 +28,16 @@ struct ClockOptions {
   /// Exposure plus sensor read-out of the mono camera before its frame can leave the camera
   /// (the GS3-U3-23S6C reads 1600x640 in about 2 ms), ms.
   double mono_readout_ms = 2.5;
-  /// Host time of the first trigger, s (> 0 so that stamps are never negative).
+  /// Host time of the first trigger, s, >= 0 (host stamps are never negative).
   double start_time_s = 0.0;
 
+  /// Empty when valid, otherwise "key: reason" with the allowed range.
   std::string validate() const;
 };
 
 /// Timing of one trigger.
 struct FrameTiming {
-  int index = 0;
+  int index = 0;                      ///< trigger number k, from 0
   core::TimeNs exposure_true_ns = 0;  ///< true host-clock exposure time (ground truth)
   core::TimeNs stereo_stamp_ns = 0;   ///< stereo stamp in host clock (PTP)
   bool mono_delivered = true;         ///< false when the mono frame was dropped

@@ -15,11 +15,12 @@ namespace conesight::sim {
 /// One cone in the world.
 struct ConeInstance {
   int id = -1;  ///< unique within the scene
+  /// Colour class; also picks the renderer's geometry and bands (core::cone_geometry).
   core::ConeClass cone_class = core::ConeClass::kBlue;
   /// Cone frame (origin at base-plate centre on the ground, z up the axis) to world.
   /// Upright cones only rotate about z; leaning or knocked-over ones tilt.
   core::Transform T_world_cone = core::Transform::Identity();
-  bool knocked_over = false;
+  bool knocked_over = false;          ///< lying on its side; its labels say upright = false
   double dirt = 0.0;                  ///< 0 clean .. 1 very dirty (darkens and desaturates)
   double wear = 0.0;                  ///< 0 new .. 1 worn (scuffs, duller reflective stripes)
   std::uint32_t appearance_seed = 0;  ///< per-cone texture variation
@@ -55,14 +56,15 @@ enum class ClutterKind {
 
 /// A non-cone object standing on the ground.
 struct ClutterObject {
+  /// Drives texture and colours; trees also get a trunk and a crown, people a head.
   ClutterKind kind = ClutterKind::kBarrier;
-  ClutterShape shape = ClutterShape::kBox;
+  ClutterShape shape = ClutterShape::kBox;  ///< upright box or cylinder, see `size`
   /// Object frame (origin at the centre of its footprint on the ground, z up) to world.
   core::Transform T_world_object = core::Transform::Identity();
   /// Box: full extents along x, y, z. Cylinder: x = y = diameter, z = height. Metres.
   core::Vec3 size{1, 1, 1};
-  core::Vec3 colour{0.5, 0.5, 0.5};  ///< base albedo, linear RGB 0..1
-  std::uint32_t appearance_seed = 0;
+  core::Vec3 colour{0.5, 0.5, 0.5};   ///< base albedo, linear RGB 0..1
+  std::uint32_t appearance_seed = 0;  ///< per-object texture variation
 };
 
 /// The drivable surface: asphalt within half_width of the centreline, grass beyond.
@@ -80,16 +82,16 @@ struct TrackSurface {
 
 /// Light and weather.
 struct Environment {
-  core::Vec3 sun_direction{0.3, 0.2, 0.9};   ///< unit vector towards the sun, world frame
-  double sun_intensity = 1.0;                ///< direct light scale (0 under full overcast)
-  double sky_intensity = 0.35;               ///< ambient sky light scale
-  double overcast = 0.0;                     ///< 0 clear .. 1 fully overcast (soft shadows)
-  core::Vec3 sky_zenith{0.25, 0.45, 0.85};   ///< linear RGB
-  core::Vec3 sky_horizon{0.75, 0.82, 0.92};  ///< linear RGB
-  core::Vec3 asphalt_albedo{0.12, 0.12, 0.13};
-  core::Vec3 grass_albedo{0.12, 0.20, 0.07};
-  double wet = 0.0;                ///< 0 dry .. 1 wet (darker, specular asphalt)
-  std::uint64_t texture_seed = 0;  ///< texture noise of ground and objects
+  core::Vec3 sun_direction{0.3, 0.2, 0.9};      ///< unit vector towards the sun, world frame
+  double sun_intensity = 1.0;                   ///< direct light scale (0 under full overcast)
+  double sky_intensity = 0.35;                  ///< ambient sky light scale
+  double overcast = 0.0;                        ///< 0 clear .. 1 fully overcast (soft shadows)
+  core::Vec3 sky_zenith{0.25, 0.45, 0.85};      ///< linear RGB
+  core::Vec3 sky_horizon{0.75, 0.82, 0.92};     ///< linear RGB
+  core::Vec3 asphalt_albedo{0.12, 0.12, 0.13};  ///< linear RGB 0..1
+  core::Vec3 grass_albedo{0.12, 0.20, 0.07};    ///< linear RGB 0..1
+  double wet = 0.0;                             ///< 0 dry .. 1 wet (darker, specular asphalt)
+  std::uint64_t texture_seed = 0;               ///< texture noise of ground and objects
   /// Distance over which aerial perspective (haze) fades objects to the horizon colour
   /// (e-folding length), m; shorter under overcast and haze.
   double haze_distance_m = 900.0;
@@ -97,10 +99,10 @@ struct Environment {
 
 /// Everything the renderer draws besides the car itself.
 struct Scene {
-  std::vector<ConeInstance> cones;
-  std::vector<ClutterObject> clutter;
-  TrackSurface surface;
-  Environment environment;
+  std::vector<ConeInstance> cones;     ///< their ids are the renderer's id buffer values
+  std::vector<ClutterObject> clutter;  ///< build_scene keeps them clear of cones and lane
+  TrackSurface surface;                ///< ground along the centreline
+  Environment environment;             ///< sun, sky, weather and ground albedos
 };
 
 }  // namespace conesight::sim

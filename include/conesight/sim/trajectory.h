@@ -12,6 +12,7 @@
 
 namespace conesight::sim {
 
+/// Limits of the speed profile and the body's response (docs/sim-world.md, "The drive").
 struct DriveOptions {
   double max_speed = 15.0;                ///< m/s
   double start_speed = 0.0;               ///< m/s at t = 0 (0 = from standstill)
@@ -24,19 +25,22 @@ struct DriveOptions {
   /// 0 = instantaneous.
   double body_response_s = 0.2;
 
+  /// Empty when valid, otherwise "key: reason" with the allowed range.
   std::string validate() const;
 };
 
 /// Vehicle state at one instant. The vehicle frame: x forward, y left, z up, origin on the
 /// ground under the rear axle centre (docs/conventions.md).
 struct VehicleState {
-  core::TimeNs t = 0;
+  core::TimeNs t = 0;  ///< the time asked for, ns from the start of the drive
+  /// Vehicle to world: position on the centreline at z = 0, yaw with the body's roll and pitch.
   core::Transform T_world_vehicle = core::Transform::Identity();
-  double speed = 0;               ///< m/s along x
-  double yaw_rate = 0;            ///< rad/s
-  double longitudinal_accel = 0;  ///< m/s^2
-  double lateral_accel = 0;       ///< m/s^2
-  core::Vec3 velocity_world{0, 0, 0};
+  double speed = 0;                    ///< m/s along x
+  double yaw_rate = 0;                 ///< rad/s
+  double longitudinal_accel = 0;       ///< m/s^2
+  double lateral_accel = 0;            ///< m/s^2
+  core::Vec3 velocity_world{0, 0, 0};  ///< of the vehicle origin, world frame, m/s; horizontal
+  /// World frame, rad/s: the yaw rate about z plus the body's roll and pitch rates.
   core::Vec3 angular_velocity_world{0, 0, 0};
 };
 

@@ -40,6 +40,7 @@ struct WorldOptions {
   /// rules' shape.
   double cone_variety_probability = 0.0;
 
+  /// Empty when valid, otherwise "key: reason" with the allowed range.
   std::string validate() const;
 };
 

@@ -14,6 +14,7 @@
 
 namespace conesight::stereo {
 
+/// Options of ConeClusterLocalizer; the pipeline YAML's `stereo.cluster.*`.
 struct ClusterOptions {
   double min_saturation = 0.3;  ///< HSV S below this is dropped (white/black stripes, asphalt)
   double min_value = 0.3;       ///< HSV V below this is dropped (shadow, black stripe)
@@ -29,6 +30,7 @@ struct ClusterOptions {
   int max_points = 200;         ///< deterministic downsampling above this many points
   int clusters = 3;             ///< k of k-means (cone, background, ground/others)
   double colour_scale_m = 0.5;  ///< metres that one unit of RGB (0..1) weighs in the distance
+  /// Most k-means passes (>= 1); it stops earlier once no point changes cluster.
   int kmeans_iterations = 10;
   int min_points = 5;  ///< fewer valid points than this is a failure
   /// Move the visible-surface centroid onto the cone's axis and down to the ground: the
@@ -79,6 +81,7 @@ struct StereoConeEstimate {
   double cluster_spread_m = 0;  ///< RMS distance of the cluster's points from its centroid
   double cluster_hue_deg = 0;   ///< mean hue of the chosen cluster
   double disparity_px = 0;      ///< the cone's disparity (refined when refinement ran), px
+  /// The sub-pixel fit ran and succeeded, so disparity_px is the weighted combination.
   bool disparity_refined = false;
   /// Standard error of the sub-pixel fit alone, px: from its residuals and curvature, widened
   /// by the residuals' correlation between neighbouring pixels (the pixels of one cone are

@@ -13,11 +13,13 @@
 namespace conesight::stereo {
 
 /// Semi-global matching settings. Defaults chosen by measurement on rendered frames of the
-/// synthetic world (docs/stereo.md): on cone pixels the median disparity error falls from
-/// 0.35 px (block 3) to 0.21 px (block 9); full SGBM is 5% more accurate than SGBM_3WAY but
-/// 1.3-1.6x slower; the uniqueness ratio barely matters.
+/// synthetic world (docs/localization.md, "Stereo"): on cone pixels the median disparity error
+/// falls from 0.35 px (block 3) to 0.21 px (block 9); full SGBM is 5% more accurate than SGBM_3WAY
+/// but 1.3-1.6x slower; the uniqueness ratio barely matters.
 struct DisparityOptions {
+  /// OpenCV's MODE_SGBM, MODE_SGBM_3WAY, MODE_HH; `stereo.disparity.mode`: sgbm, sgbm_3way, hh.
   enum class Mode { kSgbm, kSgbm3Way, kHh };
+  /// 3-way: 1.3-1.6x faster than full SGBM for 5% less accuracy (see above).
   Mode mode = Mode::kSgbm3Way;
   int block_size = 9;         ///< odd, >= 1
   int min_disparity = 0;      ///< px
@@ -26,6 +28,7 @@ struct DisparityOptions {
   int speckle_window = 100;   ///< px, 0 = off
   int speckle_range = 2;      ///< disparity levels (x16 internally)
   int disp12_max_diff = 1;    ///< left-right consistency, px (-1 = off)
+  /// Clip of OpenCV's x-derivative prefilter (preFilterCap), 1..63.
   int pre_filter_cap = 31;
 
   /// Empty when valid, otherwise "key: reason".
@@ -44,7 +47,9 @@ class StereoRectifier {
   const core::CameraModel& rectified_camera() const { return rectified_; }
   /// Vehicle from rectified left optical frame.
   const core::Transform& T_vehicle_rectified() const { return T_vehicle_rectified_; }
+  /// Distance between the two cameras' optical centres, m (from the rig's T_vehicle_camera).
   double baseline_m() const { return baseline_; }
+  /// True when rectification is skipped: rectify() hands the images back unchanged.
   bool is_identity() const { return identity_; }
 
   /// Rectifies a pair of images of the rig's stereo cameras (sizes must match the rig).
@@ -64,6 +69,7 @@ class DisparityEstimator {
  public:
   /// Throws std::invalid_argument when options.validate() is not empty.
   explicit DisparityEstimator(const DisparityOptions& options = {});
+  /// Defined in the .cpp, where Impl (the OpenCV matcher) is complete.
   ~DisparityEstimator();
 
   /// Disparity in pixels of the left image (CV_32FC1); invalid pixels are < min_disparity

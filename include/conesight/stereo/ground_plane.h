@@ -23,19 +23,20 @@
 
 namespace conesight::stereo {
 
+/// Options of GroundPlaneEstimator; most mirror the pipeline YAML's `stereo.ground.*`.
 struct GroundPlaneOptions {
   /// Only ground points this far ahead of the vehicle origin decide the plane, m: nearer the
   /// stereo pair sees no ground (the paper's rig: from ~5.5 m), farther the disparity of a few
   /// pixels says little and the ground need not be flat.
   double min_range_m = 4.0;
-  double max_range_m = 20.0;
+  double max_range_m = 20.0;  ///< farther ground points (vehicle x, m) are left out
   int stride_px = 2;  ///< every stride-th pixel in each direction (neighbours are correlated)
   /// Disparity noise of ground pixels, px: weights and the formal covariance.
   double disparity_sigma_px = 0.3;
   /// Points farther from the plane than this many of their own sigmas (plus `gate_floor_m`)
   /// are left out: the bottoms of cones, kerbs, objects on the ground, mismatches.
   double gate_sigma = 3.0;
-  double gate_floor_m = 0.03;
+  double gate_floor_m = 0.03;  ///< m, added to every point's gate (see gate_sigma)
   /// Tilts beyond this from the calibrated ground are rejected (not one flat ground), degrees;
   /// it also bounds the first pass (points up to this slope from z = 0 count as ground).
   double max_tilt_deg = 5.0;
@@ -47,9 +48,11 @@ struct GroundPlaneOptions {
   /// the direct fit (`refine_photometric`) the rms error was 0.02-0.04 degrees in pitch and
   /// 0.1-0.35 in roll on seven recordings (docs/localization.md).
   double disparity_sigma_floor_deg = 1.0;
+  /// The floor of the pitch, degrees, when the direct fit was kept (`refined`); replaces
+  /// disparity_sigma_floor_deg then.
   double refined_pitch_floor_deg = 0.05;
-  double refined_roll_floor_deg = 0.2;
-  int max_iterations = 8;
+  double refined_roll_floor_deg = 0.2;  ///< the same for the roll, degrees
+  int max_iterations = 8;               ///< Gauss-Newton steps of the disparity plane, >= 1
   /// Two-point plane hypotheses tried for the start (RANSAC, deterministic).
   int ransac_trials = 200;
   /// With the images given, refine the plane by matching the ground's pixels between the two
@@ -129,6 +132,7 @@ class GroundPlaneEstimator {
                                            const std::vector<core::Box>& exclude = {},
                                            const cv::Mat& disparity = {}) const;
 
+  /// As given to the constructor (valid).
   const GroundPlaneOptions& options() const { return options_; }
 
  private:
@@ -143,13 +147,14 @@ struct ConeGroundOptions {
   /// Only cones this far ahead decide the tilt, m (as the mono ground fit: the ground is flat
   /// near the car, and far cones' feet are the least certain).
   double min_range_m = 3.0;
+  /// Farther feet are left out, m; both ranges are horizontal distances from the origin.
   double max_range_m = 25.0;
   int min_cones = 3;  ///< fewer cones in range than this (after the gate): no tilt
   /// A foot's height error, m: `height_sigma_m + height_sigma_per_m * range`. Measured on
   /// rendered recordings with 5 % box jitter (seeds 77, 6262): 1-1.5 cm at 4-12 m, 2-3 cm at
   /// 14-24 m around a common offset of about -2 cm, which the fit's free offset takes.
   double height_sigma_m = 0.01;
-  double height_sigma_per_m = 0.001;
+  double height_sigma_per_m = 0.001;  ///< m of height error per m of range
   /// The feet's common offset from the calibrated ground (the boxes' bottom edges, the camera
   /// height's calibration): zero within this, m. It lets few cones say something and keeps
   /// many from being pulled by it.
@@ -161,7 +166,7 @@ struct ConeGroundOptions {
   /// Added to the standard deviations in quadrature, degrees: what the feet share and the
   /// fit cannot see (the boxes' bottom edges, the rig's calibration).
   double pitch_floor_deg = 0.02;
-  double roll_floor_deg = 0.05;
+  double roll_floor_deg = 0.05;  ///< the same for the roll, degrees
 
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;

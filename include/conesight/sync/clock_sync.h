@@ -14,6 +14,7 @@
 
 namespace conesight::sync {
 
+/// Options of the mono clock translation and re-stamping; the pipeline YAML's `time.*`.
 struct ClockSyncOptions {
   int window = 400;              ///< (camera, receive) pairs kept for the fit
   int min_samples = 8;           ///< translations start after this many pairs
@@ -47,6 +48,7 @@ class MonoClockTranslator {
   double drift_ppm() const { return (1.0 / (1.0 + drift_) - 1.0) * 1e6; }
   /// Clock steps detected so far.
   int steps_detected() const { return steps_; }
+  /// Pairs in the fit now: at most `window`, fewer after a clock step restarted it.
   int samples() const { return static_cast<int>(samples_.size()); }
 
  private:

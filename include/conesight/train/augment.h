@@ -15,7 +15,10 @@
 
 namespace conesight::train {
 
+/// The detector's augmentation (the keypoint trainer uses its photometry). Its fields but
+/// min_visible_fraction and min_box_height_px are `augment:` keys of load_train_config.
 struct AugmentOptions {
+  /// Off (train --no-augment): no random draw; the image unscaled at the canvas's top-left.
   bool enabled = true;
   double scale_min = 0.6, scale_max = 1.7;  ///< uniform zoom, drawn log-uniformly
   /// Horizontal stretch x (1 +- aspect): real datasets are often exported stretched (the
@@ -46,17 +49,18 @@ struct AugmentOptions {
   /// own scale. Drawn by the trainer, which picks the other three images. 0 (the default)
   /// leaves the random stream as it was.
   double mosaic_probability = 0;
-  /// After the geometry, a clipped box is kept when this much of its area stayed in the image.
+  /// After the geometry, a clipped box is kept when this much of its area stayed in the image
+  /// and it is still at least min_box_height_px tall (canvas pixels).
   double min_visible_fraction = 0.4;
-  double min_box_height_px = 2.5;
+  double min_box_height_px = 2.5;  ///< canvas pixels; see min_visible_fraction
   /// Empty when valid, otherwise what is wrong.
   std::string validate() const;
 };
 
 /// An image and its boxes at the network input size.
 struct AugmentedSample {
-  cv::Mat image;  ///< CV_8UC3 BGR, out_width x out_height
-  std::vector<io::YoloBox> boxes;
+  cv::Mat image;                   ///< CV_8UC3 BGR, out_width x out_height
+  std::vector<io::YoloBox> boxes;  ///< canvas pixel edges; clipped, flipped with the image
 };
 
 /// Places `image` (with `boxes`, pixel edges) on an out_width x out_height canvas. With

@@ -23,11 +23,11 @@ namespace conesight::train {
 /// foreground, x/y and w/h; the class gain is conesight's choice (1.0: class errors are rare
 /// and cheap to learn once a cone is found, and a larger gain slowed objectness).
 struct LossGains {
-  double cls = 1.0;
-  double bg = 25.41;
-  double fg = 0.09;
-  double xy = 1.92;
-  double wh = 1.33;
+  double cls = 1.0;         ///< g_cls: cross entropy of the positives' class (YAML loss.cls)
+  double bg = 25.41;        ///< g_BG: BCE of background anchors' objectness, target 0 (loss.bg)
+  double fg = 0.09;         ///< g_FG: BCE of the positives' objectness, target 1 or IoU (loss.fg)
+  double xy = 1.92;         ///< g_xy: MSE x + MSE y of the centre offsets in cells (loss.xy)
+  double wh = 1.33;         ///< g_wh: MSE w + MSE h of the log size ratios to the anchor (loss.wh)
   double ignore_iou = 0.5;  ///< a predicted box overlapping a cone this much is not background
   /// Besides its best anchor, a cone also trains every anchor (any head) whose shape fits it
   /// by at least this size IoU; 0 = the best anchor only (YOLOv3's rule).
@@ -47,7 +47,9 @@ struct LossGains {
   bool iou_objectness = false;
 };
 
+/// Options of train_detector, as load_train_config's YAML keys and `train detector` flags set.
 struct DetectorTrainOptions : TrainLoopOptions {
+  /// A new model's network (--network preset); init_model and resume bring their own.
   detect::NetworkConfig network = detect::compact_network();
   bool anchors_from_data = true;  ///< k-means (k = heads x anchors) on the training boxes
   /// k-means sees only training boxes at least this tall (px, after scaling). Far cones of a
@@ -64,26 +66,29 @@ struct DetectorTrainOptions : TrainLoopOptions {
   /// schedule, whose last steps are small anyway, it gained nothing on the recipe's
   /// fine-tuning (docs/detector.md), so the recipe does not use it. Must be in [0, 1).
   double ema_decay = 0;
-  LossGains gains;
-  AugmentOptions augment;
+  LossGains gains;         ///< YAML `loss:`
+  AugmentOptions augment;  ///< YAML `augment:`; --no-augment turns it off
   /// Empty when valid, otherwise what is wrong.
   std::string validate() const;
 };
 
 /// One epoch's summary (also a row of log.csv).
 struct EpochRecord {
-  int epoch = 0, step = 0;
-  double seconds = 0, learning_rate = 0;
+  int epoch = 0, step = 0;  ///< epoch from 1; optimizer steps done in total at its end
+  double seconds = 0, learning_rate = 0;  ///< training time so far, s; its last step's rate
+  /// Means over the epoch's steps (those since the resume, for an epoch resumed midway):
+  /// loss the gained total, the others each term before its gain.
   double loss = 0, loss_xy = 0, loss_wh = 0, loss_cls = 0, loss_fg = 0, loss_bg = 0;
   double loss_iou = 0;  ///< the CIoU term before its gain (computed even when its gain is 0)
   double val_map50 = -1, val_precision = -1, val_recall = -1;  ///< -1 without validation
 };
 
+/// What a run gave. stop_after_steps ending it early leaves `model` empty (no model.pt).
 struct TrainResult {
-  std::filesystem::path model;  ///< out/model.pt
-  std::vector<EpochRecord> epochs;
-  int steps = 0;
-  double seconds = 0;
+  std::filesystem::path model;      ///< out/model.pt
+  std::vector<EpochRecord> epochs;  ///< every finished epoch, resumed runs' ones too
+  int steps = 0;                    ///< optimizer steps in total, over all resumed runs
+  double seconds = 0;               ///< training time over all resumed runs, s
 };
 
 /// Trains. `log` receives progress lines (loss terms, rate, ETA). Throws std::invalid_argument

@@ -24,19 +24,20 @@ namespace conesight::train {
 /// V12.V34 - V34.V56) + vert * (4 - V01.V13 - V13.V35 - V02.V24 - V24.V46). Defaults: the
 /// paper's.
 struct KeypointLossGains {
-  double horz = 0.055;
-  double vert = 0.038;
+  double horz = 0.055;  ///< g_horz: keeps the stripe edges parallel (YAML loss.horz)
+  double vert = 0.038;  ///< g_vert: keeps the cone's flanks straight (YAML loss.vert)
 };
 
 /// Augmentation of keypoint crops.
 struct KeypointAugmentOptions {
+  /// Off (--no-augment, and for validation): the whole crop, no flip, no photometry.
   bool enabled = true;
   /// Each crop edge moves independently by a uniform amount in [-shrink, +grow] x the crop's
   /// size: the spread of a detector's box edges around the cone (median IoU ~0.84, i.e. edges
   /// off by ~5 % of the size), and the framing of hand-cut crops. With the export's margin of
   /// 0.2 of the box the cone keeps 0.09..0.37 of its size as margin.
-  double crop_shrink = 0.08;
-  double crop_grow = 0.12;
+  double crop_shrink = 0.08;      ///< the inward limit of that move, in [0, 0.3)
+  double crop_grow = 0.12;        ///< the outward limit of that move, in [0, 1]
   double flip_probability = 0.5;  ///< mirror left-right (left and right keypoints swap)
   /// Colour-safe photometry (hue, saturation, value, blur, noise, JPEG); its geometric and
   /// occlusion fields are not used.
@@ -45,6 +46,7 @@ struct KeypointAugmentOptions {
   std::string validate() const;
 };
 
+/// Options of train_keypoints (Adam), as load_keypoint_train_config and `train keypoints` set.
 struct KeypointTrainOptions : TrainLoopOptions {
   /// The defaults of the shipped recipe where they differ from the detector's.
   KeypointTrainOptions() {
@@ -53,29 +55,33 @@ struct KeypointTrainOptions : TrainLoopOptions {
     batch_size = 32;
     log_every = 50;
   }
+  /// A new model's network (--network preset); init_model and resume bring their own.
   keypoints::KeypointNetworkConfig network;
   /// Crops larger than this many times the input are shrunk once at load (memory).
   double max_cached_scale = 2.0;
-  KeypointLossGains gains;
-  KeypointAugmentOptions augment;
+  KeypointLossGains gains;         ///< YAML `loss:`
+  KeypointAugmentOptions augment;  ///< YAML `augment:`
   /// Empty when valid, otherwise what is wrong.
   std::string validate() const;
 };
 
 /// One epoch (a row of log.csv).
 struct KeypointEpochRecord {
-  int epoch = 0, step = 0;
-  double seconds = 0, learning_rate = 0;
+  int epoch = 0, step = 0;  ///< epoch from 1; optimizer steps done in total at its end
+  double seconds = 0, learning_rate = 0;  ///< training time so far, s; its last step's rate
+  /// Means over the epoch's steps (those since the resume, for an epoch resumed midway):
+  /// loss the gained total, the others each term before its gain (coord in input fractions).
   double loss = 0, loss_coord = 0, loss_horz = 0, loss_vert = 0;
   double val_mean_error_norm = -1;  ///< mean point error / crop height; -1 without validation
   double val_pck05 = -1;            ///< fraction within 5 % of the crop height
 };
 
+/// What a run gave; a resumed run continues the epochs, steps and seconds of those before it.
 struct KeypointTrainResult {
-  std::filesystem::path model;  ///< out/model.pt (empty when stopped early)
-  std::vector<KeypointEpochRecord> epochs;
-  int steps = 0;
-  double seconds = 0;
+  std::filesystem::path model;              ///< out/model.pt (empty when stopped early)
+  std::vector<KeypointEpochRecord> epochs;  ///< every finished epoch, resumed runs' ones too
+  int steps = 0;                            ///< optimizer steps in total, over all resumed runs
+  double seconds = 0;                       ///< training time over all resumed runs, s
 };
 
 /// Trains. `log` receives progress lines. Throws std::invalid_argument for invalid options,
