@@ -15,6 +15,7 @@ packages=(
   libgoogle-perftools-dev  # tcmalloc_minimal (libtorch is 2-4x slower with glibc malloc)
   libtorch-dev             # training and inference of the networks
   clang-format             # the layout check among the tests (scripts/check_format.sh)
+  python3                  # the doc-comment check among the tests (scripts/check_doc_comments.py)
 )
 
 missing=()

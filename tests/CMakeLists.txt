@@ -30,3 +30,14 @@ if(CONESIGHT_CLANG_FORMAT)
 else()
   message(WARNING "clang-format not found: the layout test is left out (scripts/setup.sh)")
 endif()
+# Every public declaration in include/ carries a /// comment (docs/conventions.md, "Code"); the
+# check names each one that lacks it. Debian's python3 (scripts/setup.sh) first; the script
+# needs nothing but the standard library.
+find_program(CONESIGHT_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(CONESIGHT_PYTHON3 python3)
+if(CONESIGHT_PYTHON3)
+  add_test(NAME doc_comments
+    COMMAND ${CONESIGHT_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_doc_comments.py)
+else()
+  message(WARNING "python3 not found: the doc-comment test is left out (scripts/setup.sh)")
+endif()

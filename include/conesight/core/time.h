@@ -10,11 +10,10 @@ namespace conesight::core {
 /// epoch of the recording (the simulator starts at 0); camera clocks have their own epoch.
 using TimeNs = std::int64_t;
 
-/// Nanoseconds per second, millisecond and microsecond: convert with these integers rather than
-/// with floating-point factors, so that stamps stay exact.
-inline constexpr TimeNs kNsPerSecond = 1'000'000'000;
-inline constexpr TimeNs kNsPerMillisecond = 1'000'000;
-inline constexpr TimeNs kNsPerMicrosecond = 1'000;
+// Convert with these integers rather than with floating-point factors, so stamps stay exact.
+inline constexpr TimeNs kNsPerSecond = 1'000'000'000;   ///< nanoseconds in a second
+inline constexpr TimeNs kNsPerMillisecond = 1'000'000;  ///< nanoseconds in a millisecond
+inline constexpr TimeNs kNsPerMicrosecond = 1'000;      ///< nanoseconds in a microsecond
 
 /// Seconds (double) to nanoseconds, rounded to nearest.
 constexpr TimeNs seconds_to_ns(double s) {

@@ -55,7 +55,7 @@ struct TurnedWindow {
   core::Vec2 centre{0, 0};  ///< image pixel (centres at integers) under the input's centre
   double angle_deg = 0;     ///< clockwise on screen, degrees
   core::Vec2 size{1, 1};    ///< image pixels spanned by the input's width and height
-  int input_width = 1, input_height = 1;
+  int input_width = 1, input_height = 1;  ///< the network input's size, px
   /// Image pixel of a network-input pixel.
   core::Vec2 to_image(const core::Vec2& input_px) const;
   /// Network-input pixel of an image pixel.
