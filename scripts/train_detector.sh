@@ -88,11 +88,12 @@ if [[ " $stages " == *" train "* ]]; then
   for d in "$work"/prepared/val-*; do args+=(--val "$d"); done
   train_run "$work/train" "${args[@]}" --network compact --epochs 12 --batch 8 \
     --learning-rate 1e-3 --seed 1 --threads 2
-  # Stage 2: 12 more epochs from stage 1 (configs/train/detector_stage2.yaml).
+  # Stage 2: 12 more epochs from stage 1, half of the images 2x2 mosaics
+  # (configs/train/detector_stage2.yaml).
   train_run "$work/train2" "${args[@]}" --init "$work/train/model.pt" \
     --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 --threads 2
-  # Stage 3: 4 epochs more from stage 2 at 2e-4, with distractors on a quarter of the images
-  # and the CIoU box term (configs/train/detector_stage3.yaml; docs/detector.md "A third
+  # Stage 3: 4 epochs more from stage 2 at 2e-4 on whole images, with distractors on a quarter
+  # of them and the CIoU box term (configs/train/detector_stage3.yaml; docs/detector.md "A third
   # stage", "A box-overlap term"), and the 8 extra acceleration and skidpad recordings added
   # (docs/detector.md "The 8 sets in stage 3").
   for d in "$work"/prepared/orange-*; do

@@ -2,14 +2,13 @@
 # horizontal stretch, plus distractors drawn away from the cones on a quarter of the images (overlay
 # curves and text, buttons, signs, blobs in the cones' colours among others; train::
 # add_distractors), because real onboard frames carry such things and the simulator's scenes
-# do not. The learning rate comes from the command line. Half of the images are 2x2 mosaics of
-# four training images' crops (train::augment_mosaic): held-out real runs +0.014 to +0.045 over two
-# seeds, synthetic -0.005 (docs/detector.md "A mosaic in stage 3").
+# do not. The learning rate comes from the command line. No mosaics here: stage 2 trains on them,
+# and the last epochs see whole images, as the car does (docs/detector.md "Mosaics in stage 2,
+# whole images in stage 3").
 warmup_steps: 50
 augment:
   aspect: 0.45
   distractor_probability: 0.25
-  mosaic_probability: 0.5
 # Not the paper's loss alone: a sixth term, 1 - CIoU of each positive's box, which fits the
 # boxes better at the IoU the evaluation counts (docs/detector.md "A box-overlap term").
 loss:
