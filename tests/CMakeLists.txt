@@ -38,6 +38,15 @@ find_program(CONESIGHT_PYTHON3 python3)
 if(CONESIGHT_PYTHON3)
   add_test(NAME doc_comments
     COMMAND ${CONESIGHT_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_doc_comments.py)
+  # The check itself: on a header with seven undocumented declarations among documented, private
+  # and inline-body ones it must name those seven and nothing else.
+  add_test(NAME doc_comments.fixture
+    COMMAND ${CONESIGHT_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_doc_comments.py
+    ${CMAKE_CURRENT_SOURCE_DIR}/scripts/doc_comments_fixture.h)
+  set_tests_properties(doc_comments.fixture PROPERTIES
+    PASS_REGULAR_EXPRESSION "check_doc_comments: 7 public declarations without"
+    FAIL_REGULAR_EXPRESSION
+    "documented_by_trailing|documented_multi_line|documented_template|kDocumented|private_by_default_|hidden_field|struct Options")
 else()
   message(WARNING "python3 not found: the doc-comment test is left out (scripts/setup.sh)")
 endif()
