@@ -55,3 +55,8 @@ augment:
   haze_probability: 0        # blend toward a bright airlight, most at the top row (far cones)
   haze_strength: 0.45        # ... with at most this weight
   mosaic_probability: 0      # 2x2 mosaic of four training images' random crops (YOLOv4's)
+  camera_response_probability: 0  # another camera: white balance and tone curve (gamma)
+  white_balance: 0.05        # ... each channel's gain in 1 +- this
+  max_gamma: 1.4             # ... gamma log-uniform in [1 / this, this]
+  motion_blur_probability: 0 # a sideways smear (within 20 degrees of horizontal)
+  max_motion_blur_px: 7      # ... 3 to this many pixels long

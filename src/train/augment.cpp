@@ -15,7 +15,8 @@ std::string AugmentOptions::validate() const {
   auto prob = [](double p) { return p >= 0 && p <= 1; };
   if (!prob(flip_probability) || !prob(blur_probability) || !prob(noise_probability) ||
       !prob(jpeg_probability) || !prob(occlusion_probability) || !prob(distractor_probability) ||
-      !prob(haze_probability) || !prob(mosaic_probability)) {
+      !prob(haze_probability) || !prob(mosaic_probability) || !prob(camera_response_probability) ||
+      !prob(motion_blur_probability)) {
     return "probabilities must be in 0..1";
   }
   if (!(hue_shift_deg >= 0 && hue_shift_deg <= 20)) {
@@ -25,6 +26,13 @@ std::string AugmentOptions::validate() const {
     return "saturation, value: must be in [0, 1)";
   }
   if (!(haze_strength >= 0 && haze_strength < 1)) return "haze_strength: must be in [0, 1)";
+  if (!(white_balance >= 0 && white_balance <= 0.2)) {
+    return "white_balance: must be in [0, 0.2] (more turns yellow into orange)";
+  }
+  if (!(max_gamma >= 1 && max_gamma <= 3)) return "max_gamma: must be in [1, 3]";
+  if (max_motion_blur_px < 3 || max_motion_blur_px > 31) {
+    return "max_motion_blur_px: must be in 3..31";
+  }
   if (max_distractors < 1 || max_distractors > 50) return "max_distractors: must be in 1..50";
   if (!(min_visible_fraction > 0 && min_visible_fraction <= 1)) {
     return "min_visible_fraction: must be in (0, 1]";
@@ -46,6 +54,39 @@ void add_haze(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
       }
     }
   }
+}
+
+void add_camera_response(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
+  double gain[3];
+  for (double& g : gain) g = rng.uniform(1 - o.white_balance, 1 + o.white_balance);
+  const double log_gamma = std::log(o.max_gamma);
+  const double gamma = std::exp(rng.uniform(-log_gamma, log_gamma));
+  cv::Mat lut(1, 256, CV_8UC3);
+  for (int i = 0; i < 256; ++i) {
+    cv::Vec3b& entry = lut.at<cv::Vec3b>(i);
+    for (int c = 0; c < 3; ++c) {
+      const double v = std::min(1.0, i * gain[c] / 255.0);
+      entry[c] = cv::saturate_cast<uchar>(255 * std::pow(v, gamma));
+    }
+  }
+  cv::LUT(img, lut, img);
+}
+
+void add_motion_blur(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
+  const int length = rng.uniform_int(3, o.max_motion_blur_px);
+  const double angle = rng.uniform(-20, 20) * CV_PI / 180;
+  // An odd square kernel holding a centred line, so the blur does not shift the image.
+  const int size = length % 2 == 1 ? length : length + 1;
+  cv::Mat kernel = cv::Mat::zeros(size, size, CV_32F);
+  const double c = (size - 1) / 2.0, half = (length - 1) / 2.0;
+  const cv::Point2d d(std::cos(angle) * half, std::sin(angle) * half);
+  cv::line(
+      kernel,
+      cv::Point(static_cast<int>(std::lround(c - d.x)), static_cast<int>(std::lround(c - d.y))),
+      cv::Point(static_cast<int>(std::lround(c + d.x)), static_cast<int>(std::lround(c + d.y))),
+      cv::Scalar(1), 1, cv::LINE_AA);
+  kernel /= cv::sum(kernel)[0];
+  cv::filter2D(img, img, -1, kernel, cv::Point(-1, -1), 0, cv::BORDER_REFLECT);
 }
 
 void augment_photometric(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
@@ -285,6 +326,13 @@ AugmentedSample augment(const cv::Mat& image, const std::vector<io::YoloBox>& bo
     }
     // In the scene, before the camera's colour, blur, noise and JPEG; no coin when off.
     if (o.haze_probability > 0 && rng.bernoulli(o.haze_probability)) add_haze(out.image, o, rng);
+    // The camera's own smear and colours next, before the shared photometric jitter.
+    if (o.motion_blur_probability > 0 && rng.bernoulli(o.motion_blur_probability)) {
+      add_motion_blur(out.image, o, rng);
+    }
+    if (o.camera_response_probability > 0 && rng.bernoulli(o.camera_response_probability)) {
+      add_camera_response(out.image, o, rng);
+    }
     augment_photometric(out.image, o, rng);
     if (rng.bernoulli(o.occlusion_probability)) occlude(out.image, out.boxes, rng);
   }

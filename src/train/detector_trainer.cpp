@@ -335,33 +335,39 @@ TrainResult train_detector(const DetectorTrainOptions& o,
   auto opt = make_optimizer(o, net);
   if (o.resume) internal::load_optimizer(ckpt_dir, *opt);
   {
-    nlohmann::json j = {{"train_data", nlohmann::json::array()},
-                        {"val_data", nlohmann::json::array()},
-                        {"network", detect::to_json(cfg)},
-                        {"optimizer", o.optimizer},
-                        {"learning_rate", o.learning_rate},
-                        {"weight_decay", o.weight_decay},
-                        {"epochs", o.epochs},
-                        {"batch_size", o.batch_size},
-                        {"seed", o.seed},
-                        {"threads", o.threads},
-                        {"gains",
-                         {{"cls", o.gains.cls},
-                          {"bg", o.gains.bg},
-                          {"fg", o.gains.fg},
-                          {"xy", o.gains.xy},
-                          {"wh", o.gains.wh},
-                          {"iou", o.gains.iou},
-                          {"ignore_iou", o.gains.ignore_iou},
-                          {"extra_anchor_iou", o.gains.extra_anchor_iou},
-                          {"neighbour_cells", o.gains.neighbour_cells},
-                          {"iou_objectness", o.gains.iou_objectness}}},
-                        {"anchor_min_height_px", o.anchor_min_height_px},
-                        {"ema_decay", o.ema_decay},
-                        {"augment", o.augment.enabled},
-                        {"augment_distractor_probability", o.augment.distractor_probability},
-                        {"augment_haze_probability", o.augment.haze_probability},
-                        {"augment_mosaic_probability", o.augment.mosaic_probability}};
+    nlohmann::json j = {
+        {"train_data", nlohmann::json::array()},
+        {"val_data", nlohmann::json::array()},
+        {"network", detect::to_json(cfg)},
+        {"optimizer", o.optimizer},
+        {"learning_rate", o.learning_rate},
+        {"weight_decay", o.weight_decay},
+        {"epochs", o.epochs},
+        {"batch_size", o.batch_size},
+        {"seed", o.seed},
+        {"threads", o.threads},
+        {"gains",
+         {{"cls", o.gains.cls},
+          {"bg", o.gains.bg},
+          {"fg", o.gains.fg},
+          {"xy", o.gains.xy},
+          {"wh", o.gains.wh},
+          {"iou", o.gains.iou},
+          {"ignore_iou", o.gains.ignore_iou},
+          {"extra_anchor_iou", o.gains.extra_anchor_iou},
+          {"neighbour_cells", o.gains.neighbour_cells},
+          {"iou_objectness", o.gains.iou_objectness}}},
+        {"anchor_min_height_px", o.anchor_min_height_px},
+        {"ema_decay", o.ema_decay},
+        {"augment", o.augment.enabled},
+        {"augment_distractor_probability", o.augment.distractor_probability},
+        {"augment_haze_probability", o.augment.haze_probability},
+        {"augment_mosaic_probability", o.augment.mosaic_probability},
+        {"augment_camera_response_probability", o.augment.camera_response_probability},
+        {"augment_white_balance", o.augment.white_balance},
+        {"augment_max_gamma", o.augment.max_gamma},
+        {"augment_motion_blur_probability", o.augment.motion_blur_probability},
+        {"augment_max_motion_blur_px", o.augment.max_motion_blur_px}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
     std::ofstream(o.out / "options.json") << j.dump(2);
@@ -638,6 +644,16 @@ void load_train_config(const fs::path& file, DetectorTrainOptions& o) {
           a.haze_strength = yaml_scalar<double>(ak.second, f, full);
         else if (k == "mosaic_probability")
           a.mosaic_probability = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "camera_response_probability")
+          a.camera_response_probability = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "white_balance")
+          a.white_balance = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "max_gamma")
+          a.max_gamma = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "motion_blur_probability")
+          a.motion_blur_probability = yaml_scalar<double>(ak.second, f, full);
+        else if (k == "max_motion_blur_px")
+          a.max_motion_blur_px = yaml_scalar<int>(ak.second, f, full);
         else
           throw core::ConfigError(f, full, "unknown key");
       }

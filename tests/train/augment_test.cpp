@@ -2,7 +2,9 @@
 // repeats with the seed, is off by default without changing the random stream, and its
 // options are validated; the haze: more at the top than at the bottom, hue kept, off by default;
 // the mosaic: each of its four rectangles holds its own image's pixels and boxes, boxes cut off
-// by a rectangle's edge go, it repeats with the seed, its probability is validated.
+// by a rectangle's edge go, it repeats with the seed, its probability is validated; another
+// camera's response keeps each cone colour apart from the others; the motion blur smears
+// sideways without moving anything.
 #include "conesight/train/augment.h"
 
 #include <gtest/gtest.h>
@@ -236,6 +238,76 @@ TEST(Mosaic, RepeatsWithTheSeedAndKeepsBoxesInTheImage) {
   AugmentOptions bad;
   bad.mosaic_probability = 1.5;
   EXPECT_NE(bad.validate().find("probabilities"), std::string::npos);
+}
+
+// Mean OpenCV hue (0..180) of a uniformly painted patch.
+double patch_hue(const cv::Mat& img, const cv::Rect& r) {
+  cv::Mat hsv;
+  cv::cvtColor(img(r), hsv, cv::COLOR_BGR2HSV);
+  return cv::mean(hsv)[0];
+}
+
+TEST(CameraResponse, KeepsBlueYellowAndOrangeApartAndChangesTheTone) {
+  // The simulator's blue, yellow and orange cone paint (BGR) on the grey road.
+  cv::Mat original(320, 800, CV_8UC3, cv::Scalar(110, 110, 110));
+  const cv::Rect blue(100, 100, 40, 60), yellow(300, 100, 40, 60), orange(500, 100, 40, 60);
+  original(blue).setTo(cv::Scalar(200, 80, 20));
+  original(yellow).setTo(cv::Scalar(20, 210, 240));
+  original(orange).setTo(cv::Scalar(20, 110, 240));
+  AugmentOptions o;
+  EXPECT_EQ(o.camera_response_probability, 0);
+  const double blue0 = patch_hue(original, blue);
+  int changed = 0;
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    cv::Mat img = original.clone();
+    core::Rng rng(seed);
+    add_camera_response(img, o, rng);
+    if (cv::norm(img, original, cv::NORM_L1) > 0) ++changed;
+    // Gains within 5 % and a gamma within 1.4 move a two-channel colour's ratio G / R by at
+    // most a factor 1.1^1.4, so orange (G / R 0.46) stays redder than yellow (0.88) under
+    // the same draw, and blue keeps its hue within a few units.
+    const double y = patch_hue(img, yellow), r = patch_hue(img, orange);
+    EXPECT_LT(r + 3, y) << "seed " << seed;
+    EXPECT_GT(y, 20) << "seed " << seed;
+    EXPECT_NEAR(patch_hue(img, blue), blue0, 6) << "seed " << seed;
+  }
+  EXPECT_GE(changed, 38);
+  o.white_balance = 0.3;
+  EXPECT_NE(o.validate().find("white_balance"), std::string::npos);
+  o.white_balance = 0.05;
+  o.max_gamma = 0.5;
+  EXPECT_NE(o.validate().find("max_gamma"), std::string::npos);
+  o.max_gamma = 1.4;
+  o.camera_response_probability = 2;
+  EXPECT_NE(o.validate().find("probabilities"), std::string::npos);
+}
+
+TEST(MotionBlur, SmearsSidewaysAndMovesNothing) {
+  AugmentOptions o;
+  EXPECT_EQ(o.motion_blur_probability, 0);
+  o.max_motion_blur_px = 9;
+  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+    cv::Mat img(320, 800, CV_8UC3, cv::Scalar(0, 0, 0));
+    img.at<cv::Vec3b>(160, 400) = {255, 255, 255};
+    core::Rng rng(seed);
+    add_motion_blur(img, o, rng);
+    cv::Mat grey, f;
+    cv::cvtColor(img, grey, cv::COLOR_BGR2GRAY);
+    grey.convertTo(f, CV_64F);
+    const cv::Moments m = cv::moments(f);
+    ASSERT_GT(m.m00, 0) << "seed " << seed;
+    // The kernel is a centred line: the spot's centroid stays put, to rounding.
+    EXPECT_NEAR(m.m10 / m.m00, 400, 0.5) << "seed " << seed;
+    EXPECT_NEAR(m.m01 / m.m00, 160, 0.5) << "seed " << seed;
+    // Within 20 degrees of the horizontal: tan^2(20) = 0.13 of the sideways spread, at most.
+    EXPECT_GT(m.mu20, 2 * m.mu02) << "seed " << seed;
+    cv::Mat lit = grey > 0;
+    const cv::Rect extent = cv::boundingRect(lit);
+    EXPECT_GE(extent.width, 3) << "seed " << seed;
+    EXPECT_LE(extent.width, o.max_motion_blur_px + 2) << "seed " << seed;
+  }
+  o.max_motion_blur_px = 2;
+  EXPECT_NE(o.validate().find("max_motion_blur_px"), std::string::npos);
 }
 
 }  // namespace

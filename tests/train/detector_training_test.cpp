@@ -892,6 +892,22 @@ TEST(TrainConfig, UnknownKeysAndBadValuesNameTheKey) {
             std::string::npos);
   EXPECT_NE(error_of("augment: {mosaic_probability: 2}\n").find("'augment': probabilities"),
             std::string::npos);
+  EXPECT_NE(error_of("augment: {white_balance: 0.5}\n").find("'augment': white_balance"),
+            std::string::npos);
+  EXPECT_NE(error_of("augment: {max_motion_blur_px: 1}\n").find("max_motion_blur_px"),
+            std::string::npos);
+  EXPECT_EQ(error_of("augment: {camera_response_probability: 0.5, white_balance: 0.1, max_gamma: "
+                     "1.2, motion_blur_probability: 0.2, max_motion_blur_px: 9}\n"),
+            "no error");
+  {
+    DetectorTrainOptions cam;
+    load_train_config(dir / "c.yaml", cam);
+    EXPECT_EQ(cam.augment.camera_response_probability, 0.5);
+    EXPECT_EQ(cam.augment.white_balance, 0.1);
+    EXPECT_EQ(cam.augment.max_gamma, 1.2);
+    EXPECT_EQ(cam.augment.motion_blur_probability, 0.2);
+    EXPECT_EQ(cam.augment.max_motion_blur_px, 9);
+  }
   EXPECT_EQ(error_of("epochs: 3\nnetwork: {preset: tiny, xy_scale: 2}\n"
                      "loss: {cls: 2, iou: 0.4, neighbour_cells: true, iou_objectness: true}\n"),
             "no error");

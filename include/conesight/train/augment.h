@@ -49,6 +49,20 @@ struct AugmentOptions {
   /// own scale. Drawn by the trainer, which picks the other three images. 0 (the default)
   /// leaves the random stream as it was.
   double mosaic_probability = 0;
+  /// Per image: another camera's response (add_camera_response): a white balance (each of B, G,
+  /// R scaled by its own gain in 1 +- white_balance) and a tone curve (gamma drawn
+  /// log-uniformly in [1 / max_gamma, max_gamma]). The simulator renders with one camera's
+  /// colours; real teams' cameras differ in both. 0 (the default) leaves the random stream as
+  /// it was.
+  double camera_response_probability = 0;
+  double white_balance = 0.05;  ///< per-channel gain spread, in [0, 0.2] (more turns yellow orange)
+  double max_gamma = 1.4;       ///< tone curve exponents up to this and down to its inverse, >= 1
+  /// Per image: a straight motion blur (add_motion_blur) along a direction within 20 degrees of
+  /// the horizontal, 3..max_motion_blur_px long: the yaw of a car in a corner smears a rolling
+  /// frame sideways, which the simulator's instant shutter never does. 0 (the default) leaves
+  /// the random stream as it was.
+  double motion_blur_probability = 0;
+  int max_motion_blur_px = 7;  ///< longest blur, in canvas pixels, 3..31
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image
   /// and it is still at least min_box_height_px tall (canvas pixels).
   double min_visible_fraction = 0.4;
@@ -91,6 +105,16 @@ void add_distractors(cv::Mat& image, const std::vector<io::YoloBox>& boxes,
 /// [0.4, 1] * options.haze_strength: the farther up a row (the farther away, on a road seen
 /// from a car), the more of its contrast and saturation go. Boxes stay true (nothing moves).
 void add_haze(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
+
+/// Scales each channel of `image` (BGR 8-bit) by its own gain in 1 +- options.white_balance,
+/// then applies the tone curve 255 (v / 255)^g with g drawn log-uniformly in [1 / max_gamma,
+/// max_gamma]: another camera's colours and contrast. Boxes stay true (nothing moves).
+void add_camera_response(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
+
+/// Smears `image` (BGR 8-bit) along a straight line 3..options.max_motion_blur_px long, within
+/// 20 degrees of the horizontal (the mean over the line, centred on each pixel, so a box's
+/// centre stays where it was; its edges soften by half the length).
+void add_motion_blur(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
 /// saturation, value, blur, noise and JPEG as `options` say (geometry and occlusion are not
