@@ -93,8 +93,9 @@ if [[ " $stages " == *" train "* ]]; then
   train_run "$work/train2" "${args[@]}" --init "$work/train/model.pt" \
     --config "$root/configs/train/detector_stage2.yaml" --epochs 12 --batch 8 --seed 3 --threads 2
   # Stage 3: 4 epochs more from stage 2 at 2e-4 on whole images, with distractors on a quarter
-  # of them and the CIoU box term (configs/train/detector_stage3.yaml; docs/detector.md "A third
-  # stage", "A box-overlap term"), and the 8 extra acceleration and skidpad recordings added
+  # of them, another camera's colours on half and a motion blur on a fifth, and the CIoU box term
+  # (configs/train/detector_stage3.yaml; docs/detector.md "A third stage", "A box-overlap term",
+  # "Another camera's colours"), and the 8 extra acceleration and skidpad recordings added
   # (docs/detector.md "The 8 sets in stage 3").
   for d in "$work"/prepared/orange-*; do
     if [[ ! -d "$d" ]]; then
