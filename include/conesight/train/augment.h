@@ -113,7 +113,8 @@ void add_camera_response(cv::Mat& image, const AugmentOptions& options, core::Rn
 
 /// Smears `image` (BGR 8-bit) along a straight line 3..options.max_motion_blur_px long, within
 /// 20 degrees of the horizontal (the mean over the line, centred on each pixel, so a box's
-/// centre stays where it was; its edges soften by half the length).
+/// centre stays where it was, to half a pixel for an even length, whose line cannot be centred on
+/// the pixel grid; its edges soften by half the length).
 void add_motion_blur(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
