@@ -370,7 +370,7 @@ TrainResult train_detector(const DetectorTrainOptions& o,
         {"augment_max_motion_blur_px", o.augment.max_motion_blur_px}};
     for (const auto& d : o.train_data) j["train_data"].push_back(d.string());
     for (const auto& d : o.val_data) j["val_data"].push_back(d.string());
-    std::ofstream(o.out / "options.json") << j.dump(2);
+    internal::write_text_atomic(o.out / "options.json", j.dump(2));
   }
 
   const int n = static_cast<int>(train.samples.size());
