@@ -59,4 +59,4 @@ augment:
   white_balance: 0.05        # ... each channel's gain in 1 +- this
   max_gamma: 1.4             # ... gamma log-uniform in [1 / this, this]
   motion_blur_probability: 0 # a sideways smear (within 20 degrees of horizontal)
-  max_motion_blur_px: 7      # ... 3 to this many pixels long
+  max_motion_blur_px: 7      # ... 3 to this many pixels long (odd lengths)

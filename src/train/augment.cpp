@@ -73,18 +73,31 @@ void add_camera_response(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) 
 }
 
 void add_motion_blur(cv::Mat& img, const AugmentOptions& o, core::Rng& rng) {
-  const int length = rng.uniform_int(3, o.max_motion_blur_px);
+  // Odd lengths only: an even line cannot be centred on the pixel grid and would shift the image
+  // (and every box) by half a pixel.
+  const int length = 3 + 2 * rng.uniform_int(0, (o.max_motion_blur_px - 3) / 2);
   const double angle = rng.uniform(-20, 20) * CV_PI / 180;
-  // An odd square kernel holding a centred line, so the blur does not shift the image.
-  const int size = length % 2 == 1 ? length : length + 1;
+  // A line of pixel centres from -half to +half through the middle of an odd square kernel,
+  // splatted bilinearly from samples placed in pairs about the middle: the kernel is point
+  // symmetric, so the blur moves no centroid (cv::line's rounded end points and anti-aliasing
+  // left it up to 0.2 px off at some angles).
+  const double half = (length - 1) / 2.0;
+  const int size = length + 2;
+  const double c = (size - 1) / 2.0;
   cv::Mat kernel = cv::Mat::zeros(size, size, CV_32F);
-  const double c = (size - 1) / 2.0, half = (length - 1) / 2.0;
-  const cv::Point2d d(std::cos(angle) * half, std::sin(angle) * half);
-  cv::line(
-      kernel,
-      cv::Point(static_cast<int>(std::lround(c - d.x)), static_cast<int>(std::lround(c - d.y))),
-      cv::Point(static_cast<int>(std::lround(c + d.x)), static_cast<int>(std::lround(c + d.y))),
-      cv::Scalar(1), 1, cv::LINE_AA);
+  const int samples = 8 * length;
+  for (int i = 0; i <= samples; ++i) {
+    const double t = -half + 2 * half * i / samples;
+    const double x = c + t * std::cos(angle), y = c + t * std::sin(angle);
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    const double fx = x - x0, fy = y - y0;
+    for (int dy = 0; dy <= 1; ++dy) {
+      for (int dx = 0; dx <= 1; ++dx) {
+        const double w = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy);
+        if (w > 0) kernel.at<float>(y0 + dy, x0 + dx) += static_cast<float>(w);
+      }
+    }
+  }
   kernel /= cv::sum(kernel)[0];
   cv::filter2D(img, img, -1, kernel, cv::Point(-1, -1), 0, cv::BORDER_REFLECT);
 }

@@ -296,9 +296,10 @@ TEST(MotionBlur, SmearsSidewaysAndMovesNothing) {
     grey.convertTo(f, CV_64F);
     const cv::Moments m = cv::moments(f);
     ASSERT_GT(m.m00, 0) << "seed " << seed;
-    // The kernel is a centred line: the spot's centroid stays put, to rounding.
-    EXPECT_NEAR(m.m10 / m.m00, 400, 0.5) << "seed " << seed;
-    EXPECT_NEAR(m.m01 / m.m00, 160, 0.5) << "seed " << seed;
+    // The kernel is a centred line of an odd length: the spot's centroid stays put (an even
+    // line would move it by half a pixel).
+    EXPECT_NEAR(m.m10 / m.m00, 400, 0.1) << "seed " << seed;
+    EXPECT_NEAR(m.m01 / m.m00, 160, 0.1) << "seed " << seed;
     // Within 20 degrees of the horizontal: tan^2(20) = 0.13 of the sideways spread, at most.
     EXPECT_GT(m.mu20, 2 * m.mu02) << "seed " << seed;
     cv::Mat lit = grey > 0;

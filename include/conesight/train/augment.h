@@ -58,9 +58,9 @@ struct AugmentOptions {
   double white_balance = 0.05;  ///< per-channel gain spread, in [0, 0.2] (more turns yellow orange)
   double max_gamma = 1.4;       ///< tone curve exponents up to this and down to its inverse, >= 1
   /// Per image: a straight motion blur (add_motion_blur) along a direction within 20 degrees of
-  /// the horizontal, 3..max_motion_blur_px long: the yaw of a car in a corner smears a rolling
-  /// frame sideways, which the simulator's instant shutter never does. 0 (the default) leaves
-  /// the random stream as it was.
+  /// the horizontal, 3..max_motion_blur_px long (odd lengths): the yaw of a car in a corner smears
+  /// a rolling frame sideways, which the simulator's instant shutter never does. 0 (the default)
+  /// leaves the random stream as it was.
   double motion_blur_probability = 0;
   int max_motion_blur_px = 7;  ///< longest blur, in canvas pixels, 3..31
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image
@@ -111,10 +111,11 @@ void add_haze(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 /// max_gamma]: another camera's colours and contrast. Boxes stay true (nothing moves).
 void add_camera_response(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
-/// Smears `image` (BGR 8-bit) along a straight line 3..options.max_motion_blur_px long, within
-/// 20 degrees of the horizontal (the mean over the line, centred on each pixel, so a box's
-/// centre stays where it was, to half a pixel for an even length, whose line cannot be centred on
-/// the pixel grid; its edges soften by half the length).
+/// Smears `image` (BGR 8-bit) along a straight line of an odd length
+/// in 3..options.max_motion_blur_px pixels, within 20 degrees of the horizontal (the mean over the
+/// line, centred on each pixel, so a box's centre stays where it was; its edges soften by half the
+/// length). Only odd lengths, since an even line cannot be centred on the pixel grid and would
+/// shift the image by half a pixel.
 void add_motion_blur(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
