@@ -111,11 +111,10 @@ void add_haze(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 /// max_gamma]: another camera's colours and contrast. Boxes stay true (nothing moves).
 void add_camera_response(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
-/// Smears `image` (BGR 8-bit) along a straight line of an odd length
-/// in 3..options.max_motion_blur_px pixels, within 20 degrees of the horizontal (the mean over the
-/// line, centred on each pixel, so a box's centre stays where it was; its edges soften by half the
-/// length). Only odd lengths, since an even line cannot be centred on the pixel grid and would
-/// shift the image by half a pixel.
+/// Smears `image` (BGR 8-bit) along a straight line within 20 degrees of the horizontal, of an odd
+/// length in 3..options.max_motion_blur_px pixels (the mean over the line, centred on each pixel,
+/// so a box's centre stays where it was; its edges soften by half the length). Only odd lengths:
+/// an even line cannot be centred on the pixel grid and would shift the image by half a pixel.
 void add_motion_blur(cv::Mat& image, const AugmentOptions& options, core::Rng& rng);
 
 /// The colour-safe photometric part of augment() alone, in place on a BGR 8-bit image: hue,
