@@ -6,8 +6,8 @@
 # and the last epochs see whole images, as the car does (docs/detector.md "Mosaics in stage 2,
 # whole images in stage 3"). Half of the images get another camera's white balance and tone
 # curve, a fifth a sideways motion blur (train::add_camera_response, add_motion_blur): the
-# simulator renders with one camera and an instant shutter (docs/detector.md "Another camera's
-# colours and a motion blur in stage 3").
+# simulator renders with one camera and a 2 ms exposure, whose own blur is slight (docs/detector.md
+# "Another camera's colours and a motion blur in stage 3").
 warmup_steps: 50
 augment:
   aspect: 0.45

@@ -59,8 +59,8 @@ struct AugmentOptions {
   double max_gamma = 1.4;       ///< tone curve exponents up to this and down to its inverse, >= 1
   /// Per image: a straight motion blur (add_motion_blur) along a direction within 20 degrees of
   /// the horizontal, 3..max_motion_blur_px long (odd lengths): the yaw of a car in a corner smears
-  /// a rolling frame sideways, which the simulator's instant shutter never does. 0 (the default)
-  /// leaves the random stream as it was.
+  /// a longer exposure than the simulator's 2 ms sideways. 0 (the default) leaves the random stream
+  /// as it was.
   double motion_blur_probability = 0;
   int max_motion_blur_px = 7;  ///< longest blur, in canvas pixels, 3..31
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image
