@@ -58,9 +58,9 @@ struct AugmentOptions {
   double white_balance = 0.05;  ///< per-channel gain spread, in [0, 0.2] (more turns yellow orange)
   double max_gamma = 1.4;       ///< tone curve exponents up to this and down to its inverse, >= 1
   /// Per image: a straight motion blur (add_motion_blur) along a direction within 20 degrees of
-  /// the horizontal, 3..max_motion_blur_px long (odd lengths): the yaw of a car in a corner smears
-  /// a longer exposure than the simulator's 2 ms sideways. 0 (the default) leaves the random stream
-  /// as it was.
+  /// the horizontal, 3..max_motion_blur_px long (odd lengths): a car's yaw in a corner smears a
+  /// frame sideways over an exposure longer than the simulator's 2 ms. 0 (the default) leaves the
+  /// random stream as it was.
   double motion_blur_probability = 0;
   int max_motion_blur_px = 7;  ///< longest blur, in canvas pixels, 3..31
   /// After the geometry, a clipped box is kept when this much of its area stayed in the image
