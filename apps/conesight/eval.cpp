@@ -24,6 +24,8 @@ struct DepthFlags {
   std::optional<double> box_jitter;
   std::optional<double> max_distance;
   std::optional<double> exposure_percentile;
+  std::optional<double> tilt_walk;
+  std::optional<double> tilt_rate_walk;
   std::uint64_t seed = 1;
   bool no_ground_fit = false;
   bool no_ground_tracking = false;
@@ -38,6 +40,8 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   if (f.box_jitter) o.box_jitter = *f.box_jitter;
   if (f.max_distance) o.max_distance_m = *f.max_distance;
   if (f.exposure_percentile) o.cluster.exposure_percentile = *f.exposure_percentile;
+  if (f.tilt_walk) o.ground.tilt_walk_deg_per_sqrt_s = *f.tilt_walk;
+  if (f.tilt_rate_walk) o.ground.tilt_rate_walk_deg_per_s_per_sqrt_s = *f.tilt_rate_walk;
   o.seed = f.seed;
   o.ground_fit = !f.no_ground_fit;
   o.ground_tracking = !f.no_ground_tracking;
@@ -172,6 +176,13 @@ void add_eval_command(CLI::App& app) {
   depth->add_flag("--no-ground-tracking", flags->no_ground_tracking,
                   "Fit each frame's ground from its own cones and the static prior, without the "
                   "tilt tracked from the frames before");
+  depth->add_option("--tilt-walk", flags->tilt_walk,
+                    "Ground tracking: how fast the tilt may change, deg per square root of a "
+                    "second (default 1.5, as mono.ground.tilt_walk_deg_per_sqrt_s)");
+  depth->add_option("--tilt-rate-walk", flags->tilt_rate_walk,
+                    "Ground tracking: carry the tilt's rate too, which random-walks by this many "
+                    "deg/s per square root of a second (as "
+                    "mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s; 0 = off)");
   depth->add_flag("--stereo-ground,!--no-stereo-ground", flags->stereo_ground,
                   "Lean each frame's mono ground fit on the tilt of the road the stereo pair "
                   "sees, where the road has the texture for it (the default, as "

@@ -1,5 +1,6 @@
 #include "conesight/mono/ground_fit.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -87,6 +88,9 @@ std::string GroundFitOptions::validate() const {
   if (max_iterations < 1) return "max_iterations: must be at least 1";
   if (!(prior_gate_chi2 >= 0)) return "prior_gate_chi2: must not be negative (0 = off)";
   if (!(tilt_walk_deg_per_sqrt_s >= 0)) return "tilt_walk_deg_per_sqrt_s: must not be negative";
+  if (!(tilt_rate_walk_deg_per_s_per_sqrt_s >= 0))
+    return "tilt_rate_walk_deg_per_s_per_sqrt_s: must not be negative (0 = off)";
+  if (!(tilt_rate_sigma_deg_per_s > 0)) return "tilt_rate_sigma_deg_per_s: must be positive";
   return "";
 }
 
@@ -414,26 +418,77 @@ GroundPrior fuse_tilt(const GroundPrior& prior, const Vec2& pitch_roll, const Ma
   return out;
 }
 
+GroundTracker::State GroundTracker::predict(core::TimeNs stamp_ns) const {
+  const double dt = static_cast<double>(stamp_ns - last_->stamp_ns) / core::kNsPerSecond;
+  const double walk = std::pow(options_.tilt_walk_deg_per_sqrt_s * kDegToRad, 2);
+  const double rate_walk = std::pow(options_.tilt_rate_walk_deg_per_s_per_sqrt_s * kDegToRad, 2);
+  Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
+  F.topRightCorner<2, 2>() = dt * Mat2::Identity();
+  // The angle's own random walk plus a random walk of its rate, integrated over dt.
+  Eigen::Matrix4d Q = Eigen::Matrix4d::Zero();
+  Q.topLeftCorner<2, 2>() = (walk * dt + rate_walk * dt * dt * dt / 3) * Mat2::Identity();
+  Q.topRightCorner<2, 2>() = rate_walk * dt * dt / 2 * Mat2::Identity();
+  Q.bottomLeftCorner<2, 2>() = Q.topRightCorner<2, 2>();
+  Q.bottomRightCorner<2, 2>() = rate_walk * dt * Mat2::Identity();
+  State s;
+  s.x = F * last_->x;
+  s.P = F * last_->P * F.transpose() + Q;
+  s.stamp_ns = stamp_ns;
+  return s;
+}
+
 GroundPrior GroundTracker::prior(core::TimeNs stamp_ns) const {
   const double static_var = std::pow(options_.prior_sigma_deg * kDegToRad, 2);
   GroundPrior p;
   p.covariance = static_var * Mat2::Identity();
   if (!last_ || stamp_ns < last_->stamp_ns) return p;
-  const double dt = static_cast<double>(stamp_ns - last_->stamp_ns) / core::kNsPerSecond;
-  const double walk = std::pow(options_.tilt_walk_deg_per_sqrt_s * kDegToRad, 2) * dt;
-  const Mat2 cov = last_->belief.covariance + walk * Mat2::Identity();
+  const State s = predict(stamp_ns);
+  const Mat2 cov = s.P.topLeftCorner<2, 2>();
   if (cov.trace() >= 2 * static_var) return p;  // the old fit says no more than the static prior
-  p.pitch_roll = last_->belief.pitch_roll;
+  p.pitch_roll = s.x.head<2>();
   p.covariance = cov;
   return p;
 }
 
+void GroundTracker::restart(const GroundFit& fit, core::TimeNs stamp_ns) {
+  State s;
+  s.x.head<2>() = Vec2(fit.pitch_rad, fit.roll_rad);
+  s.P.topLeftCorner<2, 2>() = fit.covariance;
+  if (options_.tilt_rate_walk_deg_per_s_per_sqrt_s > 0)
+    s.P.bottomRightCorner<2, 2>() =
+        std::pow(options_.tilt_rate_sigma_deg_per_s * kDegToRad, 2) * Mat2::Identity();
+  s.stamp_ns = stamp_ns;
+  last_ = s;
+}
+
 void GroundTracker::update(const GroundFit& fit, core::TimeNs stamp_ns) {
   if (last_ && stamp_ns < last_->stamp_ns) reset();
-  State s;
-  s.belief.pitch_roll = Vec2(fit.pitch_rad, fit.roll_rad);
-  s.belief.covariance = fit.covariance;
-  s.stamp_ns = stamp_ns;
+  const bool carries_rate = options_.tilt_rate_walk_deg_per_s_per_sqrt_s > 0;
+  if (!carries_rate || !last_ || fit.prior_rejected) return restart(fit, stamp_ns);
+  // The fit is the product of the prior this tracker gave and the frame's own information (its
+  // cones and stereo measurements); that information alone is what updates the rate.
+  const GroundPrior given = prior(stamp_ns);
+  const State pred = predict(stamp_ns);
+  if (!given.covariance.isApprox(pred.P.topLeftCorner<2, 2>())) return restart(fit, stamp_ns);
+  const Eigen::LDLT<Mat2> post(fit.covariance);
+  if (post.info() != Eigen::Success || !post.isPositive()) return restart(fit, stamp_ns);
+  const Mat2 info_post = fit.covariance.inverse(), info_prior = given.covariance.inverse();
+  Mat2 info_frame = info_post - info_prior;
+  info_frame = 0.5 * (info_frame + info_frame.transpose()).eval();
+  const Eigen::SelfAdjointEigenSolver<Mat2> eig(info_frame);
+  if (eig.info() != Eigen::Success || !(eig.eigenvalues().minCoeff() > 0))
+    return restart(fit, stamp_ns);  // the fit says nothing beyond its prior: nothing to learn
+  const Mat2 R = info_frame.inverse();
+  const Vec2 z =
+      R * (info_post * Vec2(fit.pitch_rad, fit.roll_rad) - info_prior * given.pitch_roll);
+  // Kalman update with the frame's tilt z (covariance R) observing the state's first two.
+  const Eigen::Matrix<double, 4, 2> PHt = pred.P.leftCols<2>();
+  const Mat2 S = pred.P.topLeftCorner<2, 2>() + R;
+  const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();
+  State s = pred;
+  s.x = pred.x + K * (z - pred.x.head<2>());
+  s.P = pred.P - K * PHt.transpose();
+  s.P = 0.5 * (s.P + s.P.transpose()).eval();
   last_ = s;
 }
 

@@ -74,6 +74,9 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.ground.cone_misfit_px", o.mono.ground.cone_misfit_px);
   f("mono.ground.max_fit_range_m", o.mono.ground.max_fit_range_m);
   f("mono.ground.tilt_walk_deg_per_sqrt_s", o.mono.ground.tilt_walk_deg_per_sqrt_s);
+  f("mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s",
+    o.mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s);
+  f("mono.ground.tilt_rate_sigma_deg_per_s", o.mono.ground.tilt_rate_sigma_deg_per_s);
   f("mono.ground.prior_gate_chi2", o.mono.ground.prior_gate_chi2);
   f("mono.stereo_ground", o.mono.stereo_ground);
   f("mono.stereo_cone_ground", o.mono.stereo_cone_ground);

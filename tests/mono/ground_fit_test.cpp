@@ -285,6 +285,78 @@ TEST(GroundTracker, CarriesTheLastFitWidenedByTheElapsedTime) {
   EXPECT_TRUE(tracker.prior(core::kNsPerMillisecond).pitch_roll.isZero());
 }
 
+// What a GroundFitter does with a prior, linearised: the product of the prior and the frame's
+// own measurement z (covariance R) of the tilt.
+GroundFit fit_from(const GroundPrior& prior, const core::Vec2& z, const core::Mat2& R) {
+  const core::Mat2 info = prior.covariance.inverse() + R.inverse();
+  GroundFit fit;
+  fit.covariance = info.inverse();
+  const core::Vec2 m =
+      fit.covariance * (prior.covariance.inverse() * prior.pitch_roll + R.inverse() * z);
+  fit.pitch_rad = m.x();
+  fit.roll_rad = m.y();
+  return fit;
+}
+
+TEST(GroundTracker, WithTheRateCarriedItFollowsARampThatTheRandomWalkLags) {
+  // The roll ramps at 4 deg/s (a car turning in), each 20 Hz frame measures the tilt to 0.25
+  // deg. The random walk's prior stays where the last frame was, so its fit lags the ramp by
+  // about rate * dt * (1 - K) / K; carrying the rate removes that lag.
+  GroundFitOptions walk_only, with_rate;
+  with_rate.tilt_rate_walk_deg_per_s_per_sqrt_s = 10;
+  EXPECT_EQ(with_rate.validate(), "");
+  GroundTracker a(walk_only), b(with_rate);
+  const core::Mat2 R = core::Mat2::Identity() * std::pow(0.25 * kDeg, 2);
+  const double rate = 4 * kDeg;
+  const core::TimeNs dt = 50 * core::kNsPerMillisecond;
+  double lag_a = 0, lag_b = 0;
+  const int n = 40;
+  for (int k = 0; k < n; ++k) {
+    const core::TimeNs t = k * dt;
+    const core::Vec2 truth(0, rate * 0.05 * k);  // exact measurements: the lag alone
+    const GroundFit fa = fit_from(a.prior(t), truth, R), fb = fit_from(b.prior(t), truth, R);
+    if (k >= n / 2) {
+      lag_a += (truth.y() - fa.roll_rad) / (n / 2);
+      lag_b += (truth.y() - fb.roll_rad) / (n / 2);
+    }
+    a.update(fa, t);
+    b.update(fb, t);
+  }
+  // Random walk 1.5 deg/sqrt(s) over 50 ms against 0.25 deg: K ~ 0.64, lag ~ 0.11 deg.
+  EXPECT_GT(lag_a, 0.07 * kDeg);
+  EXPECT_LT(std::abs(lag_b), 0.01 * kDeg);
+  // Still level in pitch, and the rate is what the ramp's is.
+  EXPECT_NEAR(b.prior(n * dt).pitch_roll.x(), 0, 1e-9);
+  EXPECT_NEAR(b.prior(n * dt).pitch_roll.y(), rate * 0.05 * n, 0.01 * kDeg);
+}
+
+TEST(GroundTracker, WithTheRateCarriedAStaticTiltStaysAndARejectedPriorRestarts) {
+  GroundFitOptions o;
+  o.tilt_rate_walk_deg_per_s_per_sqrt_s = 10;
+  GroundTracker tracker(o);
+  const core::Mat2 R = core::Mat2::Identity() * std::pow(0.25 * kDeg, 2);
+  const core::Vec2 level(0.5 * kDeg, -0.3 * kDeg);
+  const core::TimeNs dt = 50 * core::kNsPerMillisecond;
+  for (int k = 0; k < 20; ++k) tracker.update(fit_from(tracker.prior(k * dt), level, R), k * dt);
+  const GroundPrior p = tracker.prior(20 * dt);
+  // No drift: the rate it learnt is zero (the first frames' pull towards the static prior's
+  // zero, 0.014 degrees in the first frame, has died away to below a thousandth of a degree).
+  EXPECT_NEAR(p.pitch_roll.x(), level.x(), 1e-3 * kDeg);
+  EXPECT_NEAR(p.pitch_roll.y(), level.y(), 1e-3 * kDeg);
+  // A fit that threw the tracked prior out: the tracker starts from it, the rate forgotten, so
+  // the prior a frame later is that fit widened, not extrapolated.
+  GroundFit jump = fit_from(GroundPrior{core::Vec2::Zero(), R * 100}, core::Vec2(2 * kDeg, 0), R);
+  jump.prior_rejected = true;
+  tracker.update(jump, 20 * dt);
+  EXPECT_NEAR(tracker.prior(21 * dt).pitch_roll.x(), jump.pitch_rad, 1e-12);
+  GroundFitOptions bad = o;
+  bad.tilt_rate_walk_deg_per_s_per_sqrt_s = -1;
+  EXPECT_NE(bad.validate().find("tilt_rate_walk_deg_per_s_per_sqrt_s"), std::string::npos);
+  bad = o;
+  bad.tilt_rate_sigma_deg_per_s = 0;
+  EXPECT_NE(bad.validate().find("tilt_rate_sigma_deg_per_s"), std::string::npos);
+}
+
 TEST(GroundPrior, AMeasurementOfTheTiltSharpensThePriorAsAProductOfGaussians) {
   GroundFitOptions o;
   const double s_static = o.prior_sigma_deg * kDeg;

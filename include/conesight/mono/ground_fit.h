@@ -59,6 +59,15 @@ struct GroundFitOptions {
   /// many degrees per square root of a second (braking pitches the body by ~2 degrees within
   /// ~0.3 s; the tracker must follow that, not smooth it away).
   double tilt_walk_deg_per_sqrt_s = 1.5;
+  /// `GroundTracker` also carries the tilt's rate of change when this is above 0: the rate
+  /// random-walks by this many deg/s per square root of a second, and the next frame's prior is
+  /// extrapolated along it. Why: in a long corner or a braking onset the body's roll or pitch
+  /// ramps for a few frames, and a prior that stays where the last frame was lags the ramp.
+  /// 0 = off: the tilt alone random-walks (its rate taken as zero).
+  double tilt_rate_walk_deg_per_s_per_sqrt_s = 0;
+  /// With the rate carried: its uncertainty when the tracker starts (or restarts), deg/s, one
+  /// standard deviation.
+  double tilt_rate_sigma_deg_per_s = 5.0;
 
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
@@ -138,7 +147,11 @@ class GroundFitter {
 /// Carries the ground's tilt from frame to frame: the last fit, widened by the random walk
 /// `tilt_walk_deg_per_sqrt_s` over the time since, is the next frame's prior (never wider than
 /// the static prior). A single frame pins the pitch to ~0.3 deg with 1 px keypoint noise; the
-/// body's attitude changes slowly enough that the last frames sharpen that.
+/// body's attitude changes slowly enough that the last frames sharpen that. With
+/// `tilt_rate_walk_deg_per_s_per_sqrt_s` above 0 it is a Kalman filter on (pitch, roll) and
+/// their rates: each fit's own information (its covariance less the prior it was given) updates
+/// both, and the prior is extrapolated along the rate. A fit that rejected the tracked prior
+/// (`GroundFit::prior_rejected`) restarts it.
 class GroundTracker {
  public:
   /// Starts with no fit (the static prior). Throws std::invalid_argument when
@@ -154,10 +167,16 @@ class GroundTracker {
 
  private:
   GroundFitOptions options_;
+  // (pitch, roll, pitch rate, roll rate), rad and rad/s, and its covariance.
   struct State {
-    GroundPrior belief;
+    Eigen::Vector4d x = Eigen::Vector4d::Zero();
+    Eigen::Matrix4d P = Eigen::Matrix4d::Zero();
     core::TimeNs stamp_ns = 0;
   };
+  // The state predicted to `stamp_ns` (at or after the last one's).
+  State predict(core::TimeNs stamp_ns) const;
+  // Starts over from one fit, the rate unknown.
+  void restart(const GroundFit& fit, core::TimeNs stamp_ns);
   std::optional<State> last_;
 };
 
