@@ -63,7 +63,9 @@ mono:
     huber_px: 2
     cone_misfit_px: 4
     max_fit_range_m: 25
-    tilt_walk_deg_per_sqrt_s: 1.5
+    tilt_walk_deg_per_sqrt_s: 0.75
+    tilt_rate_walk_deg_per_s_per_sqrt_s: 5
+    tilt_rate_sigma_deg_per_s: 5
     prior_gate_chi2: 9.21
   stereo_ground: true
   stereo_cone_ground: true

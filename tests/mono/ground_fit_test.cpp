@@ -256,6 +256,7 @@ TEST(GroundFit, BadInputFailsWithAReason) {
 
 TEST(GroundTracker, CarriesTheLastFitWidenedByTheElapsedTime) {
   GroundFitOptions o;
+  o.tilt_rate_walk_deg_per_s_per_sqrt_s = 0;  // the random walk alone
   GroundTracker tracker(o);
   const double static_var = std::pow(o.prior_sigma_deg * kDeg, 2);
   // Nothing seen yet: the static prior.
@@ -303,6 +304,8 @@ TEST(GroundTracker, WithTheRateCarriedItFollowsARampThatTheRandomWalkLags) {
   // deg. The random walk's prior stays where the last frame was, so its fit lags the ramp by
   // about rate * dt * (1 - K) / K; carrying the rate removes that lag.
   GroundFitOptions walk_only, with_rate;
+  walk_only.tilt_walk_deg_per_sqrt_s = 1.5;
+  walk_only.tilt_rate_walk_deg_per_s_per_sqrt_s = 0;
   with_rate.tilt_rate_walk_deg_per_s_per_sqrt_s = 10;
   EXPECT_EQ(with_rate.validate(), "");
   GroundTracker a(walk_only), b(with_rate);
