@@ -85,6 +85,21 @@ if(CONESIGHT_ENABLE_TESTS)
     --json ${smoke}/depth_kp.json)
   set_tests_properties(cli.eval.depth.keypoints PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "mono: [1-9][0-9]* cones scored, 0 failed")
+  # --config: the pipeline's options replace the defaults (no ground fit: no line about it), and
+  # a bad value is refused naming the file and the key.
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/no_ground_fit.yaml "mono:\n  ground_fit: false\n")
+  add_test(NAME cli.eval.depth.config COMMAND conesight eval depth --recording ${smoke}/rec_a
+    --config ${CMAKE_CURRENT_BINARY_DIR}/no_ground_fit.yaml --json ${smoke}/depth_config.json)
+  set_tests_properties(cli.eval.depth.config PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "wrote .*depth_config.json"
+    FAIL_REGULAR_EXPRESSION "ground fit in")
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bad_ground.yaml
+    "mono:\n  ground:\n    tilt_rate_walk_deg_per_s_per_sqrt_s: -1\n")
+  add_test(NAME cli.eval.depth.bad_config COMMAND conesight eval depth --recording
+    ${smoke}/rec_a --config ${CMAKE_CURRENT_BINARY_DIR}/bad_ground.yaml --json ${smoke}/never.json)
+  set_tests_properties(cli.eval.depth.bad_config PROPERTIES FIXTURES_REQUIRED cli_recording
+    RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION
+    "bad_ground.yaml: 'mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s': must not be negative")
   add_test(NAME cli.eval.depth.unknown_source COMMAND conesight eval depth --recording
     ${smoke}/rec_a --source detector --json ${smoke}/never.json)
   set_tests_properties(cli.eval.depth.unknown_source PROPERTIES FIXTURES_REQUIRED cli_recording

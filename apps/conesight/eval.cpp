@@ -9,6 +9,7 @@
 #include "commands.h"
 #include "conesight/eval/depth_eval.h"
 #include "conesight/io/recording.h"
+#include "conesight/pipeline/config.h"
 
 namespace conesight::cli {
 namespace {
@@ -19,6 +20,7 @@ struct DepthFlags {
   std::string keypoint_model = "models/keypoints/keypoints.pt";
   std::string json;
   std::string plot;
+  std::string config;
   std::optional<double> keypoint_noise;
   std::optional<double> outliers;
   std::optional<double> box_jitter;
@@ -31,10 +33,26 @@ struct DepthFlags {
   bool no_ground_tracking = false;
   bool stereo_ground = true;
   bool stereo_cone_ground = true;
+  // Set when the flag was given: it then overrides --config's value.
+  CLI::Option* stereo_ground_flag = nullptr;
+  CLI::Option* stereo_cone_ground_flag = nullptr;
 };
 
 eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   eval::DepthEvalOptions o;
+  if (!f.config.empty()) {
+    // The 3D stage's options as the pipeline runs them: a team measures what it races with.
+    const pipeline::PipelineOptions p = pipeline::load_pipeline_config(f.config);
+    o.pnp = p.mono.pnp;
+    o.ground_fit = p.mono.ground_fit;
+    o.ground = p.mono.ground;
+    o.stereo_ground = p.mono.stereo_ground;
+    o.stereo_cone_ground = p.mono.stereo_cone_ground;
+    o.ground_plane = p.stereo.ground;
+    o.cone_ground = p.stereo.cone_ground;
+    o.disparity = p.stereo.disparity;
+    o.cluster = p.stereo.cluster;
+  }
   if (f.keypoint_noise) o.keypoint_noise_px = *f.keypoint_noise;
   if (f.outliers) o.outlier_fraction = *f.outliers;
   if (f.box_jitter) o.box_jitter = *f.box_jitter;
@@ -43,10 +61,11 @@ eval::DepthEvalOptions depth_options(const DepthFlags& f) {
   if (f.tilt_walk) o.ground.tilt_walk_deg_per_sqrt_s = *f.tilt_walk;
   if (f.tilt_rate_walk) o.ground.tilt_rate_walk_deg_per_s_per_sqrt_s = *f.tilt_rate_walk;
   o.seed = f.seed;
-  o.ground_fit = !f.no_ground_fit;
+  if (f.no_ground_fit) o.ground_fit = false;
   o.ground_tracking = !f.no_ground_tracking;
-  o.stereo_ground = f.stereo_ground;
-  o.stereo_cone_ground = f.stereo_cone_ground;
+  if (f.config.empty() || f.stereo_ground_flag->count() > 0) o.stereo_ground = f.stereo_ground;
+  if (f.config.empty() || f.stereo_cone_ground_flag->count() > 0)
+    o.stereo_cone_ground = f.stereo_cone_ground;
   if (std::string e = o.validate(); !e.empty()) throw UserError("eval depth: " + e);
   return o;
 }
@@ -184,20 +203,30 @@ void add_eval_command(CLI::App& app) {
                     "Ground tracking: carry the tilt's rate too, which random-walks by this many "
                     "deg/s per square root of a second (as "
                     "mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s; default 5, 0 = off)");
-  depth->add_flag("--stereo-ground,!--no-stereo-ground", flags->stereo_ground,
-                  "Lean each frame's mono ground fit on the tilt of the road the stereo pair "
-                  "sees, where the road has the texture for it (the default, as "
-                  "mono.stereo_ground in the pipeline; the fit without it is reported beside as "
-                  "\"without_stereo_ground\"; docs/localization.md). --no-stereo-ground: the "
-                  "cones' own fit alone");
-  depth->add_flag("--stereo-cone-ground,!--no-stereo-cone-ground", flags->stereo_cone_ground,
-                  "Lean it also on the tilt of the plane the stereo cones' feet trace (the "
-                  "default, as mono.stereo_cone_ground in the pipeline; left out of "
-                  "\"without_stereo_ground\" too). --no-stereo-cone-ground: without it");
+  flags->stereo_ground_flag = depth->add_flag(
+      "--stereo-ground,!--no-stereo-ground", flags->stereo_ground,
+      "Lean each frame's mono ground fit on the tilt of the road the stereo pair "
+      "sees, where the road has the texture for it (the default, as "
+      "mono.stereo_ground in the pipeline; the fit without it is reported beside as "
+      "\"without_stereo_ground\"; docs/localization.md). --no-stereo-ground: the "
+      "cones' own fit alone");
+  flags->stereo_cone_ground_flag =
+      depth->add_flag("--stereo-cone-ground,!--no-stereo-cone-ground", flags->stereo_cone_ground,
+                      "Lean it also on the tilt of the plane the stereo cones' feet trace (the "
+                      "default, as mono.stereo_cone_ground in the pipeline; left out of "
+                      "\"without_stereo_ground\" too). --no-stereo-cone-ground: without it");
   depth->add_option("--exposure-percentile", flags->exposure_percentile,
                     "Stereo colour filter: V threshold relative to this percentile of the "
                     "frame's V (default 0.99, as stereo.cluster.exposure_percentile in the "
                     "pipeline); 0: the paper's fixed 0.3");
+  depth
+      ->add_option("--config", flags->config,
+                   "Pipeline YAML (as for `conesight run`): its mono.pnp.*, mono.ground.*, "
+                   "mono.ground_fit, mono.stereo_ground, mono.stereo_cone_ground and "
+                   "stereo.disparity / cluster / ground / cone_ground options replace the "
+                   "defaults; the flags above still override it. Note that the pipeline's SGM "
+                   "searches 64 disparities, this command's default 128")
+      ->check(CLI::ExistingFile);
   depth->add_option("--json", flags->json, "Write the report here (JSON)")->required();
   depth->add_option("--plot", flags->plot, "Write the depth-error-vs-distance figure (PNG)");
   depth->callback([flags] { run_depth(*flags); });
