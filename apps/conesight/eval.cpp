@@ -197,12 +197,12 @@ void add_eval_command(CLI::App& app) {
                   "tilt tracked from the frames before");
   depth->add_option("--tilt-walk", flags->tilt_walk,
                     "Ground tracking: how fast the tilt may change, deg per square root of a "
-                    "second, beyond what its rate carries (default 0.75, as "
+                    "second, beyond what its rate carries (default 1.5, as "
                     "mono.ground.tilt_walk_deg_per_sqrt_s)");
   depth->add_option("--tilt-rate-walk", flags->tilt_rate_walk,
                     "Ground tracking: carry the tilt's rate too, which random-walks by this many "
                     "deg/s per square root of a second (as "
-                    "mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s; default 5, 0 = off)");
+                    "mono.ground.tilt_rate_walk_deg_per_s_per_sqrt_s; default 0 = off)");
   flags->stereo_ground_flag = depth->add_flag(
       "--stereo-ground,!--no-stereo-ground", flags->stereo_ground,
       "Lean each frame's mono ground fit on the tilt of the road the stereo pair "

@@ -55,6 +55,7 @@ mono:
     keypoint_sigma_px: 1
     max_tilt_deg: 25
     ground_tolerance_m: 0.15
+    max_range_m: 100
   ground_fit: true
   ground:
     prior_sigma_deg: 1.5
@@ -63,8 +64,8 @@ mono:
     huber_px: 2
     cone_misfit_px: 4
     max_fit_range_m: 25
-    tilt_walk_deg_per_sqrt_s: 0.75
-    tilt_rate_walk_deg_per_s_per_sqrt_s: 5
+    tilt_walk_deg_per_sqrt_s: 1.5
+    tilt_rate_walk_deg_per_s_per_sqrt_s: 0
     tilt_rate_sigma_deg_per_s: 5
     prior_gate_chi2: 9.21
   stereo_ground: true

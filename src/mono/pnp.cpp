@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <vector>
 
@@ -144,6 +146,7 @@ std::string PnpOptions::validate() const {
   if (!(keypoint_sigma_px > 0)) return "keypoint_sigma_px: must be positive";
   if (!(max_tilt_deg > 0 && max_tilt_deg <= 180)) return "max_tilt_deg: must be in (0, 180]";
   if (ground_tolerance_m < 0) return "ground_tolerance_m: must not be negative";
+  if (!(max_range_m > 0)) return "max_range_m: must be positive";
   return "";
 }
 
@@ -336,6 +339,13 @@ core::Result<ConeEstimate> PnpLocalizer::localize(const ConeObservation& obs) co
     est.reprojection_error_px = pose->rms_px;
     est.dropped_keypoint = dropped;
     est.keypoints_used = static_cast<int>(obj_used.size());
+  }
+  if (const double range = est.p_cone_in_camera.norm();
+      !std::isfinite(range) || range > options_.max_range_m) {
+    std::ostringstream why;
+    why << "PnP's solution lies " << std::setprecision(3) << range << " m away, beyond max_range_m "
+        << options_.max_range_m << ": the keypoints fit no standing cone";
+    return core::fail(why.str());
   }
   est.p_cone_in_vehicle = T_vehicle_camera_ * est.p_cone_in_camera;
   est.covariance_vehicle = R_vehicle_camera * est.covariance_camera * R_vehicle_camera.transpose();

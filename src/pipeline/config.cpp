@@ -66,6 +66,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("mono.pnp.keypoint_sigma_px", o.mono.pnp.keypoint_sigma_px);
   f("mono.pnp.max_tilt_deg", o.mono.pnp.max_tilt_deg);
   f("mono.pnp.ground_tolerance_m", o.mono.pnp.ground_tolerance_m);
+  f("mono.pnp.max_range_m", o.mono.pnp.max_range_m);
   f("mono.ground_fit", o.mono.ground_fit);
   f("mono.ground.prior_sigma_deg", o.mono.ground.prior_sigma_deg);
   f("mono.ground.max_tilt_deg", o.mono.ground.max_tilt_deg);

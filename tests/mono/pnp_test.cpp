@@ -121,6 +121,30 @@ TEST(Pnp, BadInputFailsWithAReason) {
   EXPECT_THROW(PnpLocalizer(s.camera, s.T_vehicle_camera, bad), std::invalid_argument);
 }
 
+TEST(Pnp, KeypointsThatFitNoStandingConeFailInsteadOfLyingFarAway) {
+  // A cone's keypoints upside down (a network's answer on a small, unclear crop: the tip at the
+  // bottom of the box). No standing cone fits them; the best the solve finds is the cone
+  // infinitely far away, all its keypoints projected onto one pixel, whose reprojection error
+  // is just their spread. That must be a failure, not a cone 1e18 m ahead.
+  const MonoCamera s = paper_mono();
+  const PnpLocalizer pnp(s.camera, s.T_vehicle_camera);
+  ConeObservation obs = observe(s, core::ConeClass::kBlue, 18.0, 1.0);
+  double top = 1e9, bottom = -1e9;
+  for (const Vec2& k : obs.keypoints) {
+    top = std::min(top, k.y());
+    bottom = std::max(bottom, k.y());
+  }
+  for (Vec2& k : obs.keypoints) k.y() = top + bottom - k.y();
+  const auto est = pnp.localize(obs);
+  ASSERT_FALSE(est.ok()) << "a cone at " << est->p_cone_in_camera.norm() << " m";
+  EXPECT_NE(est.error().message.find("max_range_m"), std::string::npos) << est.error().message;
+  // The same cone the right way up is found where it stands.
+  EXPECT_TRUE(pnp.localize(observe(s, core::ConeClass::kBlue, 18.0, 1.0)).ok());
+  PnpOptions bad;
+  bad.max_range_m = 0;
+  EXPECT_NE(bad.validate().find("max_range_m"), std::string::npos);
+}
+
 TEST(Pnp, ImplausibleSolutionsAreFlagged) {
   // Keypoints of a cone lying on its side (axis horizontal) give a tilted solution.
   const MonoCamera s = paper_mono();

@@ -57,16 +57,17 @@ struct GroundFitOptions {
   double prior_gate_chi2 = 9.21;
   /// How fast the tilt may change between frames beyond what its rate carries, for
   /// `GroundTracker`: a random walk of this many degrees per square root of a second. With the
-  /// rate off (`tilt_rate_walk_deg_per_s_per_sqrt_s` 0) this alone must follow a braking onset
-  /// (~2 degrees within ~0.3 s), and 1.5 did; with the rate carried the ramps are the rate's and
-  /// 0.75 smooths more (docs/localization.md "The tilt's rate carried").
-  double tilt_walk_deg_per_sqrt_s = 0.75;
+  /// rate off (the default) this alone must follow a braking onset (~2 degrees within ~0.3 s),
+  /// and 1.5 does; with the rate carried the ramps are the rate's, and 0.75 with a rate walk of
+  /// 5 did best on oracle keypoints (docs/localization.md "The tilt's rate carried").
+  double tilt_walk_deg_per_sqrt_s = 1.5;
   /// `GroundTracker` also carries the tilt's rate of change when this is above 0: the rate
   /// random-walks by this many deg/s per square root of a second, and the next frame's prior is
   /// extrapolated along it. Why: the body's pitch and roll follow the car's accelerations, so
   /// at a braking onset or into a long corner they ramp over a few frames, and a prior that
-  /// stays where the last frame was lags the ramp. 0 = off: the tilt alone random-walks.
-  double tilt_rate_walk_deg_per_s_per_sqrt_s = 5.0;
+  /// stays where the last frame was lags the ramp. 0 = off (the default: it gained on oracle
+  /// keypoints with 1 px noise, not on the keypoint network's): the tilt alone random-walks.
+  double tilt_rate_walk_deg_per_s_per_sqrt_s = 0;
   /// With the rate carried: its uncertainty when the tracker starts (or restarts), deg/s, one
   /// standard deviation.
   double tilt_rate_sigma_deg_per_s = 5.0;

@@ -41,6 +41,12 @@ struct PnpOptions {
   double keypoint_sigma_px = 1.0;    ///< keypoint noise, for the covariance, px
   double max_tilt_deg = 25.0;        ///< axis tilt from vertical above which a cone is flagged
   double ground_tolerance_m = 0.15;  ///< base further below the ground than this is flagged
+  /// A solution farther than this is a failure, m. Why: keypoints that fit no standing cone
+  /// (upside down, all in a line: a keypoint network unsure of a small crop) leave the solve
+  /// its degenerate answer, the cone at infinity with every keypoint projected onto one pixel
+  /// and a reprojection error of just their spread (seen: 4e18 m at 4.3 px). No camera here
+  /// resolves a cone at 100 m: 0.33 m is 4 px tall there through a 1200 px lens.
+  double max_range_m = 100.0;
 
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
