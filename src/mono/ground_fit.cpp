@@ -467,12 +467,14 @@ void GroundTracker::update(const GroundFit& fit, core::TimeNs stamp_ns) {
   if (!carries_rate || !last_ || fit.prior_rejected) return restart(fit, stamp_ns);
   // The fit is the product of the prior this tracker gave and the frame's own information (its
   // cones and stereo measurements); that information alone is what updates the rate.
-  const GroundPrior given = prior(stamp_ns);
   const State pred = predict(stamp_ns);
-  if (!given.covariance.isApprox(pred.P.topLeftCorner<2, 2>())) return restart(fit, stamp_ns);
+  const Mat2 prior_cov = pred.P.topLeftCorner<2, 2>();
+  // prior() gave the static prior then: the fit did not start from this state.
+  if (prior_cov.trace() >= 2 * std::pow(options_.prior_sigma_deg * kDegToRad, 2))
+    return restart(fit, stamp_ns);
   const Eigen::LDLT<Mat2> post(fit.covariance);
   if (post.info() != Eigen::Success || !post.isPositive()) return restart(fit, stamp_ns);
-  const Mat2 info_post = fit.covariance.inverse(), info_prior = given.covariance.inverse();
+  const Mat2 info_post = fit.covariance.inverse(), info_prior = prior_cov.inverse();
   Mat2 info_frame = info_post - info_prior;
   info_frame = 0.5 * (info_frame + info_frame.transpose()).eval();
   const Eigen::SelfAdjointEigenSolver<Mat2> eig(info_frame);
@@ -480,10 +482,10 @@ void GroundTracker::update(const GroundFit& fit, core::TimeNs stamp_ns) {
     return restart(fit, stamp_ns);  // the fit says nothing beyond its prior: nothing to learn
   const Mat2 R = info_frame.inverse();
   const Vec2 z =
-      R * (info_post * Vec2(fit.pitch_rad, fit.roll_rad) - info_prior * given.pitch_roll);
+      R * (info_post * Vec2(fit.pitch_rad, fit.roll_rad) - info_prior * pred.x.head<2>());
   // Kalman update with the frame's tilt z (covariance R) observing the state's first two.
   const Eigen::Matrix<double, 4, 2> PHt = pred.P.leftCols<2>();
-  const Mat2 S = pred.P.topLeftCorner<2, 2>() + R;
+  const Mat2 S = prior_cov + R;
   const Eigen::Matrix<double, 4, 2> K = PHt * S.inverse();
   State s = pred;
   s.x = pred.x + K * (z - pred.x.head<2>());
