@@ -80,9 +80,9 @@ if(CONESIGHT_ENABLE_TESTS)
     --json ${smoke}/depth.json --plot ${smoke}/depth.png)
   set_tests_properties(cli.eval.depth PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "wrote .*depth.png")
+  # No --keypoint-model: the default is found from the build directory, as `run` finds it.
   add_test(NAME cli.eval.depth.keypoints COMMAND conesight eval depth --recording ${smoke}/rec_a
-    --source keypoints --keypoint-model ${PROJECT_SOURCE_DIR}/models/keypoints/keypoints.pt
-    --json ${smoke}/depth_kp.json)
+    --source keypoints --json ${smoke}/depth_kp.json)
   set_tests_properties(cli.eval.depth.keypoints PROPERTIES FIXTURES_REQUIRED cli_recording
     RESOURCE_LOCK cli_smoke PASS_REGULAR_EXPRESSION "mono: [1-9][0-9]* cones scored, 0 failed")
   # --config: the pipeline's options replace the defaults (no ground fit: no line about it), and

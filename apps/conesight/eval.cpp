@@ -87,10 +87,13 @@ void run_depth(const DepthFlags& f) {
   }
   std::optional<keypoints::KeypointDetector> model;
   if (f.source == "keypoints") {
-    if (!std::filesystem::exists(f.keypoint_model)) {
+    // Found as `run` finds its models: as given, else in the source tree, so that the
+    // default works from any directory.
+    const std::filesystem::path path = pipeline::resolve_model_path(f.keypoint_model);
+    if (!std::filesystem::exists(path)) {
       throw UserError("eval depth: --keypoint-model " + f.keypoint_model + ": no such file");
     }
-    model.emplace(keypoints::KeypointDetector::load(f.keypoint_model));
+    model.emplace(keypoints::KeypointDetector::load(path));
   }
   const eval::DepthEvalOptions o = depth_options(f);
   const io::RecordingReader rec(f.recording);
