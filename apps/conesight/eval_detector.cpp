@@ -17,7 +17,8 @@ struct EvalDetectorFlags {
   int draw_count = 20;
   std::vector<std::string> data;
   double min_height = 0, match_iou = 0.5, ignore_overlapped = 0;
-  std::optional<double> threshold, nms, box_fusion, near_pass, near_pass_min_height;
+  std::optional<double> threshold, nms, box_fusion, soft_nms, soft_nms_max_iou, near_pass,
+      near_pass_min_height;
   std::optional<int> near_pass_min_image_height;
   std::vector<double> input_scale;
   std::string ignore_mask;
@@ -46,6 +47,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   dopt.score_threshold = 0.01;
   if (f.nms) dopt.nms_iou_threshold = *f.nms;
   if (f.box_fusion) dopt.box_fusion_iou = *f.box_fusion;
+  if (f.soft_nms) dopt.soft_nms_sigma = *f.soft_nms;
+  if (f.soft_nms_max_iou) dopt.soft_nms_max_iou = *f.soft_nms_max_iou;
   if (f.near_pass) dopt.near_pass_scale = *f.near_pass;
   if (f.near_pass_min_height) dopt.near_pass_min_height_px = *f.near_pass_min_height;
   if (f.near_pass_min_image_height) {
@@ -132,6 +135,8 @@ void run_eval_detector(const EvalDetectorFlags& f) {
   j["score_threshold"] = operating;
   j["nms_iou_threshold"] = dopt.nms_iou_threshold;
   j["box_fusion_iou"] = dopt.box_fusion_iou;
+  j["soft_nms_sigma"] = dopt.soft_nms_sigma;
+  j["soft_nms_max_iou"] = dopt.soft_nms_max_iou;
   j["input_scale"] = {input.scale_x, input.scale_y};
   j["near_pass_scale"] = dopt.near_pass_scale;
   j["near_pass_min_height_px"] = dopt.near_pass_min_height_px;
@@ -211,6 +216,13 @@ void add_eval_detector_command(CLI::App& ev) {
   c->add_option("--box-fusion", f->box_fusion,
                 "Weighted NMS: each kept box is the score-weighted mean of the boxes it "
                 "suppresses at this IoU or more (default 0.4; 0 = plain NMS)");
+  c->add_option("--soft-nms", f->soft_nms,
+                "Soft NMS: a box a kept one overlaps by --nms up to --soft-nms-max-iou stays "
+                "with its score times exp(-IoU^2 / SIGMA) (default 0.1, which keeps such boxes "
+                "below the operating score; 0 = hard NMS)");
+  c->add_option("--soft-nms-max-iou", f->soft_nms_max_iou,
+                "Soft NMS: boxes overlapping a kept one by this IoU or more go as duplicates "
+                "(default 0.7)");
   c->add_option("--near-pass", f->near_pass,
                 "Near pass: also run each image at least --near-pass-min-image-height rows "
                 "tall shrunk by this factor and keep that pass's boxes of at least "

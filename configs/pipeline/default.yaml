@@ -19,6 +19,10 @@ detect:
   nms_iou_threshold: 0.3
   class_agnostic_nms: true
   box_fusion_iou: 0.4
+  # Soft NMS: a box overlapping a kept one by nms_iou_threshold..soft_nms_max_iou stays with its
+  # score times exp(-IoU^2 / sigma), below score_threshold at 0.1 (0 = hard NMS).
+  soft_nms_sigma: 0.1
+  soft_nms_max_iou: 0.7
   max_detections: 100
   # A second, half-size pass for cones larger than training's (0 = never), on images at least
   # near_pass_min_image_height_px tall only: the binned 800x320 frames never get it

@@ -23,9 +23,27 @@ std::string DetectorOptions::validate() const {
   if (!(near_pass_scale == 0 || (near_pass_scale > 0 && near_pass_scale < 1))) {
     return "near_pass_scale: must be 0 (off) or in (0, 1)";
   }
+  if (!(soft_nms_sigma >= 0 && std::isfinite(soft_nms_sigma))) {
+    return "soft_nms_sigma: must be >= 0 (0 = hard NMS)";
+  }
+  if (!(soft_nms_max_iou > 0 && soft_nms_max_iou <= 1)) {
+    return "soft_nms_max_iou: must be in (0, 1]";
+  }
   if (near_pass_min_image_height_px < 0) return "near_pass_min_image_height_px: must be >= 0";
   if (!(near_pass_min_height_px >= 0)) return "near_pass_min_height_px: must be >= 0";
   return {};
+}
+
+NmsOptions DetectorOptions::nms() const {
+  NmsOptions o;
+  o.iou_threshold = nms_iou_threshold;
+  o.class_agnostic = class_agnostic_nms;
+  o.max_detections = max_detections;
+  o.fusion_iou = box_fusion_iou;
+  o.soft_sigma = soft_nms_sigma;
+  o.soft_max_iou = soft_nms_max_iou;
+  o.min_score = score_threshold;
+  return o;
 }
 
 Detector::Detector(std::unique_ptr<Backend> backend, const DetectorOptions& options)
@@ -96,9 +114,7 @@ std::vector<core::Result<std::vector<Detection>>> Detector::detect(
       add_near_pass(batch, raw);
     }
     for (std::size_t k = 0; k < idx.size(); ++k) {
-      out[idx[k]] = non_max_suppression(std::move(raw[k]), options_.nms_iou_threshold,
-                                        options_.class_agnostic_nms, options_.max_detections,
-                                        options_.box_fusion_iou);
+      out[idx[k]] = non_max_suppression(std::move(raw[k]), options_.nms());
     }
   }
   return out;

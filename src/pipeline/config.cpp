@@ -42,6 +42,8 @@ void for_each_field(Options& o, Visitor&& f) {
   f("detect.nms_iou_threshold", o.detect.detector.nms_iou_threshold);
   f("detect.class_agnostic_nms", o.detect.detector.class_agnostic_nms);
   f("detect.box_fusion_iou", o.detect.detector.box_fusion_iou);
+  f("detect.soft_nms_sigma", o.detect.detector.soft_nms_sigma);
+  f("detect.soft_nms_max_iou", o.detect.detector.soft_nms_max_iou);
   f("detect.max_detections", o.detect.detector.max_detections);
   f("detect.near_pass_scale", o.detect.detector.near_pass_scale);
   f("detect.near_pass_min_height_px", o.detect.detector.near_pass_min_height_px);

@@ -204,9 +204,10 @@ eval::DetectionMetrics validate_model(YoloNet& net, const Data& data, double min
       views.push_back({h.data_ptr<float>(), static_cast<int>(h.size(0)),
                        static_cast<int>(h.size(1)), static_cast<int>(h.size(2))});
     }
+    detect::NmsOptions nms = dopt.nms();
+    nms.min_score = 0.01;
     auto dets = detect::non_max_suppression(
-        detect::decode_heads(views, net->config, 0.01, s->width, s->height), dopt.nms_iou_threshold,
-        dopt.class_agnostic_nms, dopt.max_detections, dopt.box_fusion_iou);
+        detect::decode_heads(views, net->config, nms.min_score, s->width, s->height), nms);
     std::vector<eval::TruthBox> truth;
     for (const auto& b : s->boxes) truth.push_back({b.cone_class, b.box});
     ev.add_image(dets, truth);

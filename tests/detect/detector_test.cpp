@@ -195,6 +195,12 @@ TEST(Detector, BadModelFilesGiveErrorsNamingTheFile) {
   bad.box_fusion_iou = 1.5;
   EXPECT_NE(bad.validate().find("box_fusion_iou"), std::string::npos);
   EXPECT_THROW(Detector::load(junk, bad), std::invalid_argument);
+  bad = {};
+  bad.soft_nms_sigma = -0.1;
+  EXPECT_NE(bad.validate().find("soft_nms_sigma"), std::string::npos);
+  bad = {};
+  bad.soft_nms_max_iou = 0;
+  EXPECT_NE(bad.validate().find("soft_nms_max_iou"), std::string::npos);
 }
 
 TEST(Detector, RunsBatchesAndReportsBadImagesPerImage) {

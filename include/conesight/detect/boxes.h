@@ -35,17 +35,35 @@ BoxEncoding encode_box(const core::Box& box, const BoxSize& anchor, double strid
 core::Box decode_box(const BoxEncoding& e, const BoxSize& anchor, double stride,
                      double xy_scale = 1.0);
 
-/// Greedy non-maximum suppression: boxes by descending score; a box is dropped when its IoU
-/// with a kept box reaches `iou_threshold` (the paper drops overlapping, occluded cones on
-/// purpose, so a low threshold is right). `class_agnostic` suppresses across classes (a cone
-/// has one colour). Keeps at most `max_detections`.
-/// With `fusion_iou` > 0 each kept box becomes the score-weighted mean (pixel edges) of itself
-/// and the boxes it suppresses at IoU >= `fusion_iou` (weighted NMS): the network predicts a
-/// cone from several anchors and cells, and their mean places the box better than the best
-/// one alone. A suppressed box fuses into the kept box it overlaps most. Scores and classes
-/// stay the kept box's. 0 = plain NMS.
-std::vector<Detection> non_max_suppression(std::vector<Detection> detections, double iou_threshold,
-                                           bool class_agnostic = true, int max_detections = 300,
-                                           double fusion_iou = 0);
+/// How non_max_suppression keeps boxes.
+struct NmsOptions {
+  /// A box overlapping a kept, higher-scored one by this IoU or more is dropped (or, with
+  /// `soft_sigma` > 0, down-weighted). Low on purpose: the paper drops overlapping, occluded
+  /// cones, whose 3D estimate would be poor anyway.
+  double iou_threshold = 0.3;
+  bool class_agnostic = true;  ///< suppress across classes (a cone has one colour)
+  int max_detections = 300;    ///< at most this many boxes are kept
+  /// Weighted NMS: with `fusion_iou` > 0 each kept box becomes the score-weighted mean (pixel
+  /// edges) of itself and the boxes it overlaps at IoU >= `fusion_iou`: the network predicts a
+  /// cone from several anchors and cells, and their mean places the box better than the best
+  /// one alone. A suppressed box fuses into the kept box it overlaps most. Scores and classes
+  /// stay the kept box's. 0 = plain NMS.
+  double fusion_iou = 0;
+  /// Soft NMS (Bodla et al. 2017, Gaussian): with `soft_sigma` > 0 a box overlapping a kept
+  /// one by IoU in [`iou_threshold`, `soft_max_iou`) is not dropped but its score multiplied
+  /// by exp(-IoU^2 / `soft_sigma`); at `soft_max_iou` (or `iou_threshold`, if higher) or more
+  /// it is dropped as a duplicate of the same cone. A cone half hidden behind a nearer one then
+  /// stays in the ranked list at a low score instead of vanishing. 0 = hard NMS.
+  double soft_sigma = 0;
+  double soft_max_iou = 1;  ///< see `soft_sigma`; in (0, 1]
+  /// Boxes whose score (after soft NMS's down-weighting) is below this are dropped.
+  double min_score = 0;
+};
+
+/// Greedy non-maximum suppression: boxes by descending score, each kept box suppressing (or,
+/// soft, down-weighting) the boxes it overlaps; see NmsOptions. Returns the kept boxes, highest
+/// score first.
+std::vector<Detection> non_max_suppression(std::vector<Detection> detections,
+                                           const NmsOptions& options = {});
 
 }  // namespace conesight::detect

@@ -37,7 +37,19 @@ struct DetectorOptions {
   /// mean of the boxes it suppresses at this IoU or more. 0 = off (plain NMS). 0.4 chosen on
   /// the synthetic validation recordings (docs/detector.md, "Weighted NMS").
   double box_fusion_iou = 0.4;
-  int max_detections = 100;  ///< per image, after NMS
+  /// Soft NMS (NmsOptions::soft_sigma): a box overlapping a kept one by IoU in
+  /// [`nms_iou_threshold`, `soft_nms_max_iou`) stays with its score times exp(-IoU^2 / sigma)
+  /// instead of going; at `soft_nms_max_iou` or more it goes as a duplicate. 0 = hard NMS. At
+  /// 0.1 with the NMS at 0.3 such a box keeps at most exp(-0.9) = 0.41 of its score, below the
+  /// operating score of 0.5: what the pipeline keeps is what hard NMS keeps, and only the ranked
+  /// list below it (the PR curve, a lower threshold) gains the cones half hidden behind nearer
+  /// ones. 0.1 and 0.7 chosen on the synthetic validation recordings (docs/detector.md, "Soft
+  /// NMS").
+  double soft_nms_sigma = 0.1;
+  double soft_nms_max_iou = 0.7;  ///< see `soft_nms_sigma`; in (0, 1]
+  int max_detections = 100;       ///< per image, after NMS
+  /// The NMS these options ask for, dropping boxes below `score_threshold`.
+  NmsOptions nms() const;
   /// A second pass for near cones: an image at least `near_pass_min_image_height_px` tall is
   /// also run shrunk by this factor (0 < s < 1; 0 = never) and that pass's boxes at least
   /// `near_pass_min_height_px` tall (in the image given) join the full-size pass's before the
