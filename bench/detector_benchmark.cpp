@@ -124,6 +124,34 @@ BENCHMARK_CAPTURE(BM_Detector, tiny_libtorch, std::string("tiny"), std::string("
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// The NMS alone on N candidate boxes (the network's boxes above the score threshold: a few per
+// cone, as the anchors and cells that fire on one cone give), hard against soft
+// (DetectorOptions::soft_nms_sigma), both with the weighted NMS's fusion. The pipeline's
+// threshold of 0.5 leaves about 100; eval detector's 0.01 some thousands.
+void BM_Nms(benchmark::State& state, double soft_sigma) {
+  const int n = static_cast<int>(state.range(0));
+  cv::RNG rng(3);
+  std::vector<conesight::detect::Detection> boxes;
+  while (static_cast<int>(boxes.size()) < n) {
+    const double x = rng.uniform(0.0, 780.0), y = rng.uniform(40.0, 200.0);
+    const double h = rng.uniform(8.0, 60.0), w = 0.8 * h;
+    for (int k = 0; k < 4 && static_cast<int>(boxes.size()) < n; ++k) {
+      const double dx = rng.gaussian(0.1 * w), dy = rng.gaussian(0.1 * h);
+      boxes.push_back({conesight::core::ConeClass::kBlue,
+                       {x + dx, y + dy, x + dx + w, y + dy + h},
+                       rng.uniform(0.01, 1.0)});
+    }
+  }
+  conesight::detect::DetectorOptions options;
+  options.soft_nms_sigma = soft_sigma;
+  options.score_threshold = 0.01;
+  const conesight::detect::NmsOptions nms = options.nms();
+  for (auto _ : state) benchmark::DoNotOptimize(conesight::detect::non_max_suppression(boxes, nms));
+  state.counters["boxes"] = n;
+}
+BENCHMARK_CAPTURE(BM_Nms, hard, 0.0)->Arg(100)->Arg(2000)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_Nms, soft, 0.1)->Arg(100)->Arg(2000)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();
