@@ -104,6 +104,7 @@ stereo:
     hue_sigma_deg: 15
     box_centre_sigma: 0.2
     refine_disparity: true
+    fit_disparity_gate_px: 0.3
   ground:
     min_range_m: 4
     max_range_m: 20

@@ -110,6 +110,7 @@ void for_each_field(Options& o, Visitor&& f) {
   f("stereo.cluster.hue_sigma_deg", o.stereo.cluster.hue_sigma_deg);
   f("stereo.cluster.box_centre_sigma", o.stereo.cluster.box_centre_sigma);
   f("stereo.cluster.refine_disparity", o.stereo.cluster.refine_disparity);
+  f("stereo.cluster.fit_disparity_gate_px", o.stereo.cluster.fit_disparity_gate_px);
   f("stereo.ground.min_range_m", o.stereo.ground.min_range_m);
   f("stereo.ground.max_range_m", o.stereo.ground.max_range_m);
   f("stereo.ground.stride_px", o.stereo.ground.stride_px);

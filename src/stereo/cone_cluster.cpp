@@ -225,6 +225,7 @@ std::string ClusterOptions::validate() const {
   if (kmeans_iterations < 1) return "kmeans_iterations: must be at least 1";
   if (min_points < 1) return "min_points: must be at least 1";
   if (!(disparity_sigma_px > 0)) return "disparity_sigma_px: must be positive";
+  if (!(fit_disparity_gate_px >= 0)) return "fit_disparity_gate_px: must be >= 0 (0 = no gate)";
   if (merge_hue_deg < 0 || merge_hue_deg > 180) return "merge_hue_deg: must be 0..180";
   if (hue_tolerance_deg < 0 || hue_tolerance_deg > 180) return "hue_tolerance_deg: must be 0..180";
   if (!(hue_sigma_deg > 0)) return "hue_sigma_deg: must be positive";
@@ -442,7 +443,9 @@ core::Result<StereoConeEstimate> ConeClusterLocalizer::localize(
     // cone's disparity instead lets in the ground just behind the cone (a 1 px window at 7 px
     // is 15 % of depth), which pulled the disparity low by ~0.04 px.
     std::vector<cv::Point> pixels;
-    for (const Point* p : chosen_pts) pixels.emplace_back(p->u, p->v);
+    const double gate = options_.fit_disparity_gate_px;
+    for (const Point* p : chosen_pts)
+      if (gate <= 0 || std::abs(p->disparity - d_median) <= gate) pixels.emplace_back(p->u, p->v);
     if (const auto refined = refine(left, right, pixels, d_median)) {
       // The fit and SGM's median are two estimates of one disparity: weighted by their
       // variances, a far cone's fit on a few dozen pixels (seen 0.2-0.4 px off where SGM

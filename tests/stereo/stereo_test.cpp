@@ -275,6 +275,57 @@ TEST(Stereo, TheSubPixelFitFindsTheShiftAndIsWeightedAgainstSgm) {
   EXPECT_NEAR(equal.disparity_px, 0.5 * (21.0 + fit_only.disparity_px), 1e-6);
 }
 
+// Pixels of another surface in the cone's cluster (here a yellow board just behind the cone's
+// left edge, 0.7 px less disparity, close enough in depth and colour to join the cone's
+// cluster) pull the one-shift fit towards their disparity; left out by SGM's disparity
+// (ClusterOptions::fit_disparity_gate_px) they do not.
+TEST(Stereo, PixelsOfAnotherSurfaceAreLeftOutOfTheSubPixelFit) {
+  PaintedScene p;
+  const double d_cone = 21.3, d_board = 20.6;
+  cv::Mat right(p.image.size(), CV_8UC3, cv::Scalar(90, 90, 90));
+  const auto colour = [](double u) {
+    const double k = 0.75 + 0.25 * std::sin(2 * M_PI * u / 7);
+    return cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * k),
+                     cv::saturate_cast<uchar>(kYellow[1] * k),
+                     cv::saturate_cast<uchar>(kYellow[2] * k));
+  };
+  // The board: the box's left third, behind the cone, in the box's lower half.
+  const auto in_board = [](int u, int v) { return u >= 300 && u < 322 && v >= 185 && v < 220; };
+  for (int v = 150; v < 220; ++v) {
+    for (int u = 300; u < 360; ++u) {
+      if (in_cone(kBox, u, v)) {
+        p.paint(u, v, colour(u), 21.f);
+      } else if (in_board(u, v)) {
+        p.paint(u, v, colour(u + 3), 20.5f);
+      }
+    }
+    // The right image: the cone where it covers, else the board, each at its own shift.
+    for (int x = 250; x < 360; ++x) {
+      const double uc = x + d_cone, ub = x + d_board;
+      const int c0 = static_cast<int>(std::floor(uc)), b0 = static_cast<int>(std::floor(ub));
+      if (in_cone(kBox, c0, v) || in_cone(kBox, c0 + 1, v)) {
+        right.at<cv::Vec3b>(v, x) = colour(uc);
+      } else if (in_board(b0, v) || in_board(b0 + 1, v)) {
+        right.at<cv::Vec3b>(v, x) = colour(ub + 3);
+      }
+    }
+  }
+  const auto run = [&](double gate_px) {
+    ClusterOptions o;
+    o.disparity_sigma_px = 1e3;  // the fit alone
+    o.fit_disparity_gate_px = gate_px;
+    const ConeClusterLocalizer loc(p.rect.rectified_camera(), p.rect.baseline_m(),
+                                   p.rect.T_vehicle_rectified(), o);
+    const auto est = loc.localize(p.image, right, p.disparity, kBox, core::ConeClass::kYellow);
+    EXPECT_TRUE(est.ok()) << est.error().message;
+    return est.ok() ? *est : StereoConeEstimate{};
+  };
+  const StereoConeEstimate all = run(0), gated = run(ClusterOptions{}.fit_disparity_gate_px);
+  ASSERT_TRUE(all.disparity_refined && gated.disparity_refined);
+  EXPECT_NEAR(gated.disparity_px, d_cone, 0.05);
+  EXPECT_GT(std::abs(all.disparity_px - d_cone), 0.1) << all.disparity_px;
+}
+
 // The fit's sigma is not overconfident when the image noise is correlated between
 // neighbouring pixels, as a camera's is through its blur: a textured cone seen through noise
 // blurred over ~1 px, 120 times, the fits' spread against the reported sigma. (White noise

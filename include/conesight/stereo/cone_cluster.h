@@ -65,6 +65,12 @@ struct ClusterOptions {
   /// The fit's result is combined with SGM's median, each weighted by its inverse variance
   /// (the fit's from its residuals, SGM's disparity_sigma_px).
   bool refine_disparity = true;
+  /// Pixels whose SGM disparity is more than this from the cluster's median are left out of the
+  /// refinement's fit (0 = none left out): the fit gives every pixel one shift, so the few of
+  /// another surface (a cone or the ground behind, an outline mixing both) pull it off, where
+  /// the median does not move. 0.3 px (1.5 of SGM's sigma) chosen on 28 recordings
+  /// (docs/localization.md, "The fit's pixels gated by SGM's disparity").
+  double fit_disparity_gate_px = 0.3;
 
   /// Empty when valid, otherwise "key: reason".
   std::string validate() const;
