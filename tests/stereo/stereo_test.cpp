@@ -223,6 +223,15 @@ TEST(Stereo, ASameColourConeInFrontIsToldByItsBoxAndLeftOut) {
   EXPECT_NEAR(near_est->disparity_px, 14.0, 0.5);
 }
 
+// Yellow with brightness stripes across it (period 7 px) at column u, so that a shift changes
+// the picture.
+cv::Vec3b striped_yellow(double u) {
+  const double k = 0.75 + 0.25 * std::sin(2 * M_PI * u / 7);
+  return cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * k),
+                   cv::saturate_cast<uchar>(kYellow[1] * k),
+                   cv::saturate_cast<uchar>(kYellow[2] * k));
+}
+
 // A textured cone whose right image is shifted by 21.3 px, in a disparity map that says 21
 // (SGM's pixel locking): the sub-pixel fit finds the shift, and its result is weighted
 // against SGM's median by their variances.
@@ -230,16 +239,9 @@ TEST(Stereo, TheSubPixelFitFindsTheShiftAndIsWeightedAgainstSgm) {
   PaintedScene p;
   const double d_true = 21.3;
   cv::Mat right(p.image.size(), CV_8UC3, cv::Scalar(90, 90, 90));
-  // Brightness stripes across the cone (period 7 px), so that a shift changes the picture.
-  const auto colour = [](double u) {
-    const double k = 0.75 + 0.25 * std::sin(2 * M_PI * u / 7);
-    return cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * k),
-                     cv::saturate_cast<uchar>(kYellow[1] * k),
-                     cv::saturate_cast<uchar>(kYellow[2] * k));
-  };
   for (int v = 150; v < 220; ++v) {
     for (int u = 300; u < 360; ++u) {
-      if (in_cone(kBox, u, v)) p.paint(u, v, colour(u), 21.f);
+      if (in_cone(kBox, u, v)) p.paint(u, v, striped_yellow(u), 21.f);
     }
     // The right image at column x shows what the left shows at x + d_true; the texture runs
     // a pixel past the cone's outline, so that the fit's interpolation at the outline sees
@@ -249,7 +251,7 @@ TEST(Stereo, TheSubPixelFitFindsTheShiftAndIsWeightedAgainstSgm) {
       const int u0 = static_cast<int>(std::floor(u));
       if (in_cone(kBox, u0 - 1, v) || in_cone(kBox, u0, v) || in_cone(kBox, u0 + 1, v) ||
           in_cone(kBox, u0 + 2, v)) {
-        right.at<cv::Vec3b>(v, x) = colour(u);
+        right.at<cv::Vec3b>(v, x) = striped_yellow(u);
       }
     }
   }
@@ -283,20 +285,14 @@ TEST(Stereo, PixelsOfAnotherSurfaceAreLeftOutOfTheSubPixelFit) {
   PaintedScene p;
   const double d_cone = 21.3, d_board = 20.6;
   cv::Mat right(p.image.size(), CV_8UC3, cv::Scalar(90, 90, 90));
-  const auto colour = [](double u) {
-    const double k = 0.75 + 0.25 * std::sin(2 * M_PI * u / 7);
-    return cv::Vec3b(cv::saturate_cast<uchar>(kYellow[0] * k),
-                     cv::saturate_cast<uchar>(kYellow[1] * k),
-                     cv::saturate_cast<uchar>(kYellow[2] * k));
-  };
   // The board: the box's left third, behind the cone, in the box's lower half.
   const auto in_board = [](int u, int v) { return u >= 300 && u < 322 && v >= 185 && v < 220; };
   for (int v = 150; v < 220; ++v) {
     for (int u = 300; u < 360; ++u) {
       if (in_cone(kBox, u, v)) {
-        p.paint(u, v, colour(u), 21.f);
+        p.paint(u, v, striped_yellow(u), 21.f);
       } else if (in_board(u, v)) {
-        p.paint(u, v, colour(u + 3), 20.5f);
+        p.paint(u, v, striped_yellow(u + 3), 20.5f);
       }
     }
     // The right image: the cone where it covers, else the board, each at its own shift.
@@ -304,9 +300,9 @@ TEST(Stereo, PixelsOfAnotherSurfaceAreLeftOutOfTheSubPixelFit) {
       const double uc = x + d_cone, ub = x + d_board;
       const int c0 = static_cast<int>(std::floor(uc)), b0 = static_cast<int>(std::floor(ub));
       if (in_cone(kBox, c0, v) || in_cone(kBox, c0 + 1, v)) {
-        right.at<cv::Vec3b>(v, x) = colour(uc);
+        right.at<cv::Vec3b>(v, x) = striped_yellow(uc);
       } else if (in_board(b0, v) || in_board(b0 + 1, v)) {
-        right.at<cv::Vec3b>(v, x) = colour(ub + 3);
+        right.at<cv::Vec3b>(v, x) = striped_yellow(ub + 3);
       }
     }
   }
