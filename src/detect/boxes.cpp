@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace conesight::detect {
 namespace {
@@ -61,6 +62,23 @@ void apply_fusion(std::vector<Detection>& kept, const std::vector<BoxSum>& sums)
   }
 }
 
+// The box of `kept` that `d` overlaps most at the NMS's IoU or more (of d's class unless the
+// NMS is class-agnostic): its index and that IoU, or -1.
+std::pair<int, double> most_overlapped(const std::vector<Detection>& kept, const Detection& d,
+                                       const NmsOptions& o) {
+  int best = -1;
+  double best_iou = 0;
+  for (std::size_t k = 0; k < kept.size(); ++k) {
+    if (!o.class_agnostic && kept[k].cone_class != d.cone_class) continue;
+    const double iou = core::iou(kept[k].box, d.box);
+    if (iou >= o.iou_threshold && iou > best_iou) {
+      best = static_cast<int>(k);
+      best_iou = iou;
+    }
+  }
+  return {best, best_iou};
+}
+
 std::vector<Detection> hard_nms(std::vector<Detection> dets, const NmsOptions& o) {
   std::stable_sort(dets.begin(), dets.end(),
                    [](const Detection& a, const Detection& b) { return a.score > b.score; });
@@ -72,16 +90,7 @@ std::vector<Detection> hard_nms(std::vector<Detection> dets, const NmsOptions& o
     if (d.score < o.min_score) break;
     // Once full, later boxes only matter for fusing into the kept ones.
     if (static_cast<int>(kept.size()) >= o.max_detections && o.fusion_iou <= 0) break;
-    int best = -1;
-    double best_iou = 0;
-    for (std::size_t k = 0; k < kept.size(); ++k) {
-      if (!o.class_agnostic && kept[k].cone_class != d.cone_class) continue;
-      const double iou = core::iou(kept[k].box, d.box);
-      if (iou >= o.iou_threshold && iou > best_iou) {
-        best = static_cast<int>(k);
-        best_iou = iou;
-      }
-    }
+    const auto [best, best_iou] = most_overlapped(kept, d, o);
     if (best >= 0) {
       if (o.fusion_iou > 0 && best_iou >= o.fusion_iou) sums[best].add(d);
       continue;
@@ -141,36 +150,29 @@ std::vector<Detection> soft_nms(std::vector<Detection> dets, const NmsOptions& o
     kept.back().score = it.score;
   }
   if (o.fusion_iou <= 0) return kept;
-  // Fused as hard NMS fuses, into the boxes kept as they came (those hard NMS keeps too): each
-  // other box, the softened ones kept included, into the higher-scored of them it overlaps most,
-  // at the NMS's and the fusion's IoU or more, with its score as it came. So the boxes above the
-  // operating score come out as hard NMS places them, whatever the list holds below it; the
-  // softened boxes keep their own edges.
-  std::vector<bool> is_primary(dets.size(), false);
-  std::vector<std::size_t> primaries;  // indices into kept_items
-  std::vector<BoxSum> sums(kept_items.size());
+  // Fused as hard NMS fuses, into the boxes kept as they came (the primaries, which hard NMS
+  // keeps too): each other box, the softened ones kept included, into the higher-scored primary
+  // it overlaps most, at the NMS's and the fusion's IoU or more, with its score as it came. So
+  // the boxes above the operating score come out as hard NMS places them, whatever the list
+  // holds below it; the softened boxes keep their own edges.
+  std::vector<int> primary_at(dets.size(), -1);  // rank -> index in kept
   for (std::size_t i = 0; i < kept_items.size(); ++i) {
-    if (kept_items[i].softened) continue;
-    is_primary[kept_items[i].rank] = true;
-    primaries.push_back(i);
-    sums[i].add(dets[kept_items[i].rank]);
+    if (!kept_items[i].softened) primary_at[kept_items[i].rank] = static_cast<int>(i);
   }
-  const double fuse_iou = std::max(o.fusion_iou, o.iou_threshold);
+  // In rank order, as hard NMS walks them: the primaries so far are the higher-scored ones.
+  std::vector<Detection> primaries;
+  std::vector<int> primary_slot;  // index in kept of each of primaries
+  std::vector<BoxSum> sums(kept_items.size());
   for (std::size_t r = 0; r < dets.size(); ++r) {
-    if (is_primary[r] || dets[r].score < o.min_score) continue;
-    int best = -1;
-    double best_iou = 0;
-    for (std::size_t i : primaries) {
-      const Detection& k = dets[kept_items[i].rank];
-      if (kept_items[i].rank > r) continue;
-      if (!o.class_agnostic && k.cone_class != dets[r].cone_class) continue;
-      const double iou = core::iou(k.box, dets[r].box);
-      if (iou >= fuse_iou && iou > best_iou) {
-        best = static_cast<int>(i);
-        best_iou = iou;
-      }
+    if (primary_at[r] >= 0) {
+      primaries.push_back(dets[r]);
+      primary_slot.push_back(primary_at[r]);
+      sums[primary_at[r]].add(dets[r]);
+      continue;
     }
-    if (best >= 0) sums[best].add(dets[r]);
+    if (dets[r].score < o.min_score) continue;
+    const auto [best, best_iou] = most_overlapped(primaries, dets[r], o);
+    if (best >= 0 && best_iou >= o.fusion_iou) sums[primary_slot[best]].add(dets[r]);
   }
   apply_fusion(kept, sums);
   return kept;
